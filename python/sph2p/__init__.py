@@ -1,0 +1,54 @@
+"""sph2p: a 2D two-phase (air-water) SPH solver with a Fortran core.
+
+>>> import sph2p
+>>> case = sph2p.Case.load("dam_break").set(dx=0.01)            # doctest: +SKIP
+>>> stats = sph2p.run(case, output="dam.h5")                     # doctest: +SKIP
+>>> res = sph2p.open("dam.h5"); res.last().p                     # doctest: +SKIP
+
+``import sph2p`` does not need the compiled core (``sph2p._core``): cases, schema, output reading
+and plotting work without it; only running a simulation does.
+"""
+
+from __future__ import annotations
+
+__version__ = "0.1.0"
+
+from . import errors, schema
+from .case import Case, list_cases
+from .errors import BadFileError, CaseError, OutputError, SolverError, Sph2pError
+
+__all__ = [
+    "__version__",
+    "Case",
+    "list_cases",
+    "run",
+    "open",
+    "convert",
+    "Simulation",
+    "RunStats",
+    "Result",
+    "errors",
+    "schema",
+    "Sph2pError",
+    "CaseError",
+    "SolverError",
+    "OutputError",
+    "BadFileError",
+]
+
+
+def __getattr__(name: str):
+    # Lazy: keep ``import sph2p`` light (no h5py/numpy work until needed).
+    if name in ("open", "convert", "Result", "Frame"):
+        from . import io
+
+        return getattr(io, {"open": "open_result"}.get(name, name))
+    if name in ("run", "Simulation", "RunStats"):
+        from . import driver
+
+        return getattr(driver, name)
+    if name in ("io", "driver", "analytic", "plots", "cli"):
+        import importlib
+
+        return importlib.import_module(f".{name}", __name__)
+    raise AttributeError(f"module 'sph2p' has no attribute {name!r}")
