@@ -1,0 +1,226 @@
+!> sph2p_api: the only module f2py sees (Python module sph2p._core). Plain arrays and scalars with
+!> iso_c_binding kinds (f2py maps real(dp) dummies to single precision silently, c_double it maps
+!> right); no derived types, no allocatable dummies, subroutines only, explicit shapes with n first.
+!> Every routine returns ierr (0 ok, 1 case, 2 solver, 3 allocation, 4 I/O) and errmsg; none stops.
+!> The core is stateless between calls: the caller owns the arrays, the time and the step counter.
+module sph2p_api
+  use, intrinsic :: iso_c_binding, only: c_double, c_int
+  use sph2p_kinds, only: dp, i8, ERR_OK, ERR_CASE, MSG_LEN, PHASE_WATER, PHASE_AIR
+  use sph2p_case, only: case_t, case_write
+  use sph2p_model, only: model_t, model_build
+  use sph2p_state, only: state_t
+  use sph2p_kernel, only: kernel_w, kernel_fac, kernel_alpha, KERNEL_WENDLAND
+  use sph2p_neighbours, only: grid_setup, sort_fluid, row_range
+  use sph2p_surface, only: interface_normals
+  use sph2p_forces, only: fluid_forces
+  use sph2p_integrator, only: run_setup, NPROF, NINFO
+  use sph2p_run, only: load_case, init_arrays, advance_arrays
+  implicit none
+  private
+  public :: count_particles, init_particles, advance, write_defaults, resolve_case, &
+            kernel_eval, neighbour_count, sph_gradient, interface_geometry
+
+contains
+
+  !> Number of particles (fluid + wall) the case generates.
+  subroutine count_particles(casefile, n, ierr, errmsg)
+    character(len=*), intent(in) :: casefile
+    integer(c_int), intent(out) :: n, ierr
+    character(len=512), intent(out) :: errmsg
+    type(case_t) :: c
+    type(model_t) :: m
+    integer :: nf, nw, ie
+    character(len=MSG_LEN) :: msg
+    call load_case(casefile, c, m, nf, nw, ie, msg)
+    n = nf + nw; ierr = ie; errmsg = msg
+  end subroutine count_particles
+
+  !> Initial state of the case into arrays of length n (from count_particles).
+  subroutine init_particles(casefile, n, x, y, u, v, rho, p, mass, conc, phase, ierr, errmsg)
+    character(len=*), intent(in) :: casefile
+    integer(c_int), intent(in) :: n
+    real(c_double), intent(inout) :: x(n), y(n), u(n), v(n), rho(n), p(n), mass(n), conc(n)
+    integer(c_int), intent(inout) :: phase(n)
+    integer(c_int), intent(out) :: ierr
+    character(len=512), intent(out) :: errmsg
+    type(case_t) :: c
+    type(model_t) :: m
+    integer :: nf, nw, ie
+    integer, allocatable :: ph(:)
+    character(len=MSG_LEN) :: msg
+    call load_case(casefile, c, m, nf, nw, ie, msg)
+    if (ie == ERR_OK) then
+      allocate (ph(n))
+      call init_arrays(c, m, n, x, y, u, v, rho, p, mass, conc, ph, ie, msg)
+      phase = ph
+    end if
+    ierr = ie; errmsg = msg
+  end subroutine init_particles
+
+  !> Advance from t_in (step nstep_in) to t_stop or max_steps steps, nthreads OpenMP threads (0 = default).
+  subroutine advance(casefile, n, x, y, u, v, rho, p, mass, conc, phase, t_in, nstep_in, t_stop, &
+                     max_steps, nthreads, t_out, nstep_out, info, prof, ierr, errmsg)
+    !$ use omp_lib, only: omp_set_num_threads
+    character(len=*), intent(in) :: casefile
+    integer(c_int), intent(in) :: n
+    real(c_double), intent(inout) :: x(n), y(n), u(n), v(n), rho(n), p(n), mass(n), conc(n)
+    integer(c_int), intent(in) :: phase(n)
+    real(c_double), intent(in) :: t_in, t_stop
+    integer(c_int), intent(in) :: nstep_in, max_steps, nthreads
+    real(c_double), intent(out) :: t_out
+    integer(c_int), intent(out) :: nstep_out
+    real(c_double), intent(out) :: info(16), prof(8)
+    integer(c_int), intent(out) :: ierr
+    character(len=512), intent(out) :: errmsg
+    type(case_t) :: c
+    type(model_t) :: m
+    integer :: nf, nw, ie
+    integer(i8) :: ns
+    real(dp) :: t, inf(NINFO), pr(NPROF)
+    character(len=MSG_LEN) :: msg
+    if (nthreads > 0) then
+      !$ call omp_set_num_threads(nthreads)
+    end if
+    t = t_in; ns = nstep_in
+    info = 0; prof = 0
+    call load_case(casefile, c, m, nf, nw, ie, msg)
+    if (ie == ERR_OK) then
+      call advance_arrays(c, m, n, x, y, u, v, rho, p, mass, conc, phase, t, ns, t_stop, max_steps, &
+                          inf, pr, ie, msg)
+      info = inf; prof = pr
+    end if
+    t_out = t; nstep_out = int(ns, c_int); ierr = ie; errmsg = msg
+  end subroutine advance
+
+  !> Write a namelist holding every default to outfile.
+  subroutine write_defaults(outfile, ierr, errmsg)
+    character(len=*), intent(in) :: outfile
+    integer(c_int), intent(out) :: ierr
+    character(len=512), intent(out) :: errmsg
+    type(case_t) :: c
+    integer :: ie
+    character(len=MSG_LEN) :: msg
+    call case_write(outfile, c, ie, msg)
+    ierr = ie; errmsg = msg
+  end subroutine write_defaults
+
+  !> Read casefile, fill the automatic values (c0_water, c0_air, h_ref) and write it to outfile.
+  subroutine resolve_case(casefile, outfile, ierr, errmsg)
+    character(len=*), intent(in) :: casefile, outfile
+    integer(c_int), intent(out) :: ierr
+    character(len=512), intent(out) :: errmsg
+    type(case_t) :: c
+    type(model_t) :: m
+    integer :: nf, nw, ie
+    character(len=MSG_LEN) :: msg
+    call load_case(casefile, c, m, nf, nw, ie, msg)
+    if (ie == ERR_OK) call case_write(outfile, c, ie, msg)
+    ierr = ie; errmsg = msg
+  end subroutine resolve_case
+
+  !> Kernel value w (1/m^2) and dW/dr (1/m^3) at distances r (m); kernel 1 Wendland, 2 cubic.
+  subroutine kernel_eval(n, r, h, kernel, w, dwdr)
+    integer(c_int), intent(in) :: n, kernel
+    real(c_double), intent(in) :: r(n), h
+    real(c_double), intent(out) :: w(n), dwdr(n)
+    real(dp) :: a
+    a = kernel_alpha(int(kernel), real(h, dp))
+    w = kernel_w(int(kernel), r/h, a)
+    dwdr = kernel_fac(int(kernel), r/h, a, real(h, dp))*r
+  end subroutine kernel_eval
+
+  !> Build a test state of n points (all water, or water/air by colour) with its grid.
+  subroutine test_state(n, x, y, h, s, m, colour)
+    integer, intent(in) :: n
+    real(dp), intent(in) :: x(n), y(n), h
+    type(state_t), intent(inout) :: s
+    type(model_t), intent(inout) :: m
+    real(dp), intent(in), optional :: colour(n)
+    type(case_t) :: c
+    integer :: ie, bad, k
+    character(len=MSG_LEN) :: msg
+    c%dx = h/c%h_over_dx; c%gravity = 0; c%alpha = 0
+    call model_build(c, 1.0_dp, .true., m)
+    m%sigma = 1.0_dp; m%st_on = .true.; m%grenier_on = .false.; m%laminar = .false.; m%xsph_on = .false.
+    call run_setup(m, s, n, 0, ie, msg)
+    s%x = x; s%y = y; s%u = 0; s%v = 0; s%conc = 0; s%id = [(k, k = 1, n)]
+    s%phase = PHASE_WATER
+    if (present(colour)) then
+      where (colour < 0.5_dp) s%phase = PHASE_AIR
+    end if
+    s%rho = 1; s%mass = 1; s%xn = x; s%yn = y; s%un = 0; s%vn = 0; s%rhon = 1; s%concn = 0
+    call grid_setup(s%g, minval(x) - 4*h, maxval(x) + 4*h, minval(y) - 4*h, maxval(y) + 4*h, 2*h, ie)
+    s%g%wstart = 1
+    call sort_fluid(s, bad)
+  end subroutine test_state
+
+  !> Number of other points within radius (m) of each point, by the cell-linked list (cells of 2h,
+  !> h = radius/2), for checking against brute force.
+  subroutine neighbour_count(n, x, y, radius, counts)
+    integer(c_int), intent(in) :: n
+    real(c_double), intent(in) :: x(n), y(n), radius
+    integer(c_int), intent(out) :: counts(n)
+    type(state_t) :: s
+    type(model_t) :: m
+    integer :: i, j, dj, lo, hi, cnt
+    call test_state(int(n), x, y, 0.5_dp*radius, s, m)
+    do i = 1, s%nf
+      cnt = 0
+      do dj = -1, 1
+        call row_range(s%g, s%g%cstart, s%cell(i), dj, lo, hi)
+        do j = lo, hi
+          if (j /= i .and. (s%x(i) - s%x(j))**2 + (s%y(i) - s%y(j))**2 < radius**2) cnt = cnt + 1
+        end do
+      end do
+      counts(s%id(i)) = cnt
+    end do
+  end subroutine neighbour_count
+
+  !> SPH gradient (difference form) sum_j V_j (f_j - f_i) grad_i W_ij with the Wendland kernel.
+  subroutine sph_gradient(n, x, y, vol, f, h, gx, gy)
+    integer(c_int), intent(in) :: n
+    real(c_double), intent(in) :: x(n), y(n), vol(n), f(n), h
+    real(c_double), intent(out) :: gx(n), gy(n)
+    integer :: i, j
+    real(dp) :: a, r2, fac, q
+    a = kernel_alpha(KERNEL_WENDLAND, real(h, dp))
+    gx = 0; gy = 0
+    do i = 1, n
+      do j = 1, n
+        r2 = (x(i) - x(j))**2 + (y(i) - y(j))**2
+        if (j == i .or. r2 >= 4*h*h) cycle
+        q = sqrt(r2)/h
+        fac = kernel_fac(KERNEL_WENDLAND, q, a, real(h, dp))*vol(j)*(f(j) - f(i))
+        gx(i) = gx(i) + fac*(x(i) - x(j)); gy(i) = gy(i) + fac*(y(i) - y(j))
+      end do
+    end do
+  end subroutine sph_gradient
+
+  !> Morris (2000) colour normals n (1/m) and curvature kappa (1/m) of points with colour 1 (water)
+  !> or 0 (air) and volumes vol (m^2), through the solver's own surface-tension code path.
+  !> kappa = 0 where the normal is not valid.
+  subroutine interface_geometry(n, x, y, vol, colour, h, normal_eps, nx, ny, kappa)
+    integer(c_int), intent(in) :: n
+    real(c_double), intent(in) :: x(n), y(n), vol(n), colour(n), h, normal_eps
+    real(c_double), intent(out) :: nx(n), ny(n), kappa(n)
+    type(state_t) :: s
+    type(model_t) :: m
+    integer :: i, k
+    real(dp) :: nn
+    call test_state(int(n), x, y, real(h, dp), s, m, colour)
+    m%normal_thresh = normal_eps/h
+    do i = 1, s%nf
+      s%vol(i) = vol(s%id(i)); s%mass(i) = vol(s%id(i))
+    end do
+    s%p = 0; s%cs = 0
+    call interface_normals(m, s)
+    call fluid_forces(m, s)
+    do i = 1, s%nf
+      k = s%id(i)
+      nx(k) = s%cnx(i); ny(k) = s%cny(i)
+      nn = s%cnx(i)**2 + s%cny(i)**2
+      kappa(k) = 0
+      if (s%nvalid(i)) kappa(k) = (s%ax(i)*s%cnx(i) + s%ay(i)*s%cny(i))/nn
+    end do
+  end subroutine interface_geometry
+end module sph2p_api

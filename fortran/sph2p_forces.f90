@@ -1,0 +1,112 @@
+!> sph2p_forces: the fluid-fluid pair loop of one evaluation. For each fluid particle i it gathers
+!>   continuity      drho_i/dt = rho_i sum_j V_j v_ij . grad_i W_ij        (Colagrossi & Landrini 2003:
+!>                   volume form, stable across a 1000:1 jump; equals the SPHysics form in one phase)
+!>   momentum        dv_i/dt = -sum_j m_j [ (p_i+p_j)/(rho_i rho_j) + R_ij + Pi_ij ] grad_i W_ij
+!>                   ((p_i+p_j) form of Colagrossi & Landrini / Monaghan & Rafiee 2013: the light phase's
+!>                   pressure gradient is not polluted by the heavy phase's mass)
+!>   interface term  R_ij = eps |(rho0_w-rho0_a)/(rho0_w+rho0_a)| (|p_i|+|p_j|)/(rho_i rho_j), pairs of
+!>                   different phases only (Grenier et al. 2009 as corrected by Monaghan & Rafiee 2013)
+!>   art. viscosity  Pi_ij = -alpha cbar mu_ij / rhobar if v_ij.r_ij < 0, mu_ij = h v_ij.r_ij/(r^2+eta^2)
+!>                   (Monaghan 1992), all fluid pairs, cbar and rhobar arithmetic means
+!>   laminar option  sum_j m_j (mu_i+mu_j) r_ij.grad W /(rho_i rho_j (r^2+eta^2)) v_ij (Morris, Fox & Zhu 1997)
+!>   XSPH option     eps_x sum_j (m_j/rhobar) v_ji W_ij, same-phase pairs only (Monaghan 1989)
+!>   CSF curvature   kappa_i = -sum_j min(N_i,N_j) V_j (nh_j - nh_i).grad W / sum_j min(N_i,N_j) V_j W_ij
+!>                   and a_i = sigma kappa_i n_i / rho_i (Morris 2000, with his renormalisation), using the
+!>                   normals of sph2p_surface from the same evaluation.
+!> Form: gather (each i writes only its own rates), OpenMP over i, no atomics; results independent of
+!> the thread count. The physics switches are loop-invariant logicals: a disabled term is a
+!> perfectly predicted branch and does no arithmetic (single-phase scenes skip R_ij, CSF and XSPH).
+module sph2p_forces
+  use sph2p_kinds, only: dp
+  use sph2p_model, only: model_t
+  use sph2p_state, only: state_t
+  use sph2p_kernel, only: kernel_fac, kernel_w
+  use sph2p_neighbours, only: row_range
+  implicit none
+  private
+  public :: fluid_forces
+
+contains
+
+  !> Rates ax, ay (m/s^2, without gravity and walls), drho (kg/m^3/s), xv/yv (XSPH, m/s), mumax.
+  subroutine fluid_forces(m, s)
+    type(model_t), intent(in) :: m
+    type(state_t), intent(inout) :: s
+    integer :: i, j, dj, lo, hi, phi, kern
+    real(dp) :: xi, yi, ui, vi, rhoi, pri, ci, dxij, dyij, r2, q, fac, vx, vy, vdr, rhoj, mj, volj
+    real(dp) :: axi, ayi, dri, xsx, xsy, mumx, pt, mu, kn, kd, nhxi, nhyi, w, vf, mui
+    real(dp) :: h, hinv, ak, s2, eta2, alpha, epsf, kappa
+    logical :: st, gren, lam, xs, nvi
+
+    h = m%h; hinv = m%hinv; ak = m%akern; s2 = m%support2; eta2 = m%eta2
+    alpha = m%alpha; epsf = m%eps_iface; kern = m%kern
+    st = m%st_on; gren = m%grenier_on; lam = m%laminar; xs = m%xsph_on
+
+    !$omp parallel do schedule(static) default(none) &
+    !$omp shared(m, s, h, hinv, ak, s2, eta2, alpha, epsf, kern, st, gren, lam, xs) &
+    !$omp private(i, j, dj, lo, hi, phi, xi, yi, ui, vi, rhoi, pri, ci, dxij, dyij, r2, q, fac, vx, vy, &
+    !$omp   vdr, rhoj, mj, volj, axi, ayi, dri, xsx, xsy, mumx, pt, mu, kn, kd, nhxi, nhyi, w, vf, mui, &
+    !$omp   kappa, nvi)
+    do i = 1, s%nf
+      xi = s%x(i); yi = s%y(i); ui = s%u(i); vi = s%v(i)
+      rhoi = s%rho(i); pri = s%p(i); ci = s%cs(i); phi = s%phase(i)
+      mui = m%mu(phi)
+      axi = 0; ayi = 0; dri = 0; xsx = 0; xsy = 0; mumx = 0; kn = 0; kd = 0
+      nvi = .false.
+      if (st) then
+        nvi = s%nvalid(i); nhxi = s%nhx(i); nhyi = s%nhy(i)
+        if (nvi) kd = s%vol(i)*m%w0
+      end if
+      do dj = -1, 1
+        call row_range(s%g, s%g%cstart, s%cell(i), dj, lo, hi)
+        do j = lo, hi
+          if (j == i) cycle
+          dxij = xi - s%x(j); dyij = yi - s%y(j)
+          r2 = dxij*dxij + dyij*dyij
+          if (r2 >= s2) cycle
+          q = sqrt(r2)*hinv
+          fac = kernel_fac(kern, q, ak, h)
+          vx = ui - s%u(j); vy = vi - s%v(j)
+          vdr = vx*dxij + vy*dyij
+          rhoj = s%rho(j); mj = s%mass(j); volj = s%vol(j)
+          dri = dri + volj*vdr*fac
+          pt = (pri + s%p(j))/(rhoi*rhoj)
+          mu = h*vdr/(r2 + eta2)
+          mumx = max(mumx, abs(mu))
+          if (vdr < 0.0_dp) pt = pt - alpha*(ci + s%cs(j))*mu/(rhoi + rhoj)
+          if (gren) then
+            if (s%phase(j) /= phi) pt = pt + epsf*(abs(pri) + abs(s%p(j)))/(rhoi*rhoj)
+          end if
+          axi = axi - mj*pt*fac*dxij
+          ayi = ayi - mj*pt*fac*dyij
+          if (lam) then
+            vf = mj*(mui + m%mu(s%phase(j)))*fac*r2/(rhoi*rhoj*(r2 + eta2))
+            axi = axi + vf*vx; ayi = ayi + vf*vy
+          end if
+          if (xs) then
+            if (s%phase(j) == phi) then
+              w = kernel_w(kern, q, ak)*mj*2.0_dp/(rhoi + rhoj)
+              xsx = xsx - w*vx; xsy = xsy - w*vy
+            end if
+          end if
+          if (nvi) then
+            if (s%nvalid(j)) then
+              kn = kn + volj*fac*((s%nhx(j) - nhxi)*dxij + (s%nhy(j) - nhyi)*dyij)
+              kd = kd + volj*kernel_w(kern, q, ak)
+            end if
+          end if
+        end do
+      end do
+      if (nvi) then
+        kappa = -kn/kd
+        axi = axi + m%sigma*kappa*s%cnx(i)/rhoi
+        ayi = ayi + m%sigma*kappa*s%cny(i)/rhoi
+      end if
+      s%ax(i) = axi; s%ay(i) = ayi; s%drho(i) = rhoi*dri; s%mumax(i) = mumx
+      if (xs) then
+        s%xv(i) = m%xsph*xsx; s%yv(i) = m%xsph*xsy
+      end if
+    end do
+    !$omp end parallel do
+  end subroutine fluid_forces
+end module sph2p_forces

@@ -1,0 +1,166 @@
+!> sph2p_geometry: the case generator. Fluid particles sit on the lattice ((i-1/2)dx, (j-1/2)dx)
+!> inside the tank; a site takes the phase of the last block (rect or circle) containing it, or air
+!> when fill_air is set, or stays empty. Wall particles sit on the enabled tank sides, about
+!> wall_spacing*dx apart, with inward unit normals (corners: the normalised sum). Initial pressure
+!> is hydrostatic by the weight of the fluid above each site in its lattice column; density follows
+!> from the inverse equation of state and mass = rho*dx^2, so every particle starts with volume dx^2.
+module sph2p_geometry
+  use sph2p_kinds, only: dp, PHASE_WALL, PHASE_WATER, PHASE_AIR
+  use sph2p_case, only: case_t, MAXB, SHAPE_NONE, SHAPE_RECT, SHAPE_CIRCLE
+  use sph2p_model, only: model_t, eos_density
+  implicit none
+  private
+  public :: site_phase, geometry_count, geometry_walls, geometry_fluid
+
+contains
+
+  !> Phase (0 empty, 1 water, 2 air) of the lattice site at (xs, ys).
+  pure function site_phase(c, xs, ys) result(ph)
+    type(case_t), intent(in) :: c
+    real(dp), intent(in) :: xs, ys
+    integer :: ph, k
+    ph = 0
+    if (c%fill_air) ph = PHASE_AIR
+    do k = 1, MAXB
+      select case (c%shape(k))
+      case (SHAPE_RECT)
+        if (xs > c%block_x0(k) .and. xs < c%block_x1(k) .and. ys > c%block_y0(k) .and. ys < c%block_y1(k)) &
+          ph = c%block_phase(k)
+      case (SHAPE_CIRCLE)
+        if ((xs - c%block_x0(k))**2 + (ys - c%block_y0(k))**2 < c%block_r(k)**2) ph = c%block_phase(k)
+      case (SHAPE_NONE)
+      end select
+    end do
+  end function site_phase
+
+  !> Count fluid particles per phase, wall particles, and the water depth (m, top of highest water site).
+  subroutine geometry_count(c, nwater, nair, nwall, depth)
+    type(case_t), intent(in) :: c
+    integer, intent(out) :: nwater, nair, nwall
+    real(dp), intent(out) :: depth
+    integer :: i, j, nx, ny, ph
+    real(dp) :: ys
+    nx = nint(c%tank_width/c%dx); ny = nint(c%tank_height/c%dx)
+    nwater = 0; nair = 0; depth = 0.0_dp
+    do j = 1, ny
+      ys = (j - 0.5_dp)*c%dx
+      do i = 1, nx
+        ph = site_phase(c, (i - 0.5_dp)*c%dx, ys)
+        if (ph == PHASE_WATER) then
+          nwater = nwater + 1; depth = max(depth, ys + 0.5_dp*c%dx)
+        else if (ph == PHASE_AIR) then
+          nair = nair + 1
+        end if
+      end do
+    end do
+    if (nwater == 0) depth = c%tank_height
+    call geometry_walls(c, nwall)
+  end subroutine geometry_count
+
+  !> Wall particles: count them (nw), and if the arrays are present fill positions, normals and the
+  !> along-wall spacing db (m) of each.
+  subroutine geometry_walls(c, nw, xw, yw, wnx, wny, db)
+    type(case_t), intent(in) :: c
+    integer, intent(out) :: nw
+    real(dp), intent(out), optional :: xw(:), yw(:), wnx(:), wny(:), db(:)
+    integer :: nbx, nby, k
+    real(dp) :: sx, sy, W, H
+    W = c%tank_width; H = c%tank_height
+    nbx = max(1, nint(W/(c%wall_spacing*c%dx))); sx = W/nbx
+    nby = max(1, nint(H/(c%wall_spacing*c%dx))); sy = H/nby
+    nw = 0
+    ! bottom and top walls own their corners; side walls skip the corner sites they share
+    if (c%wall_bottom) then
+      do k = 0, nbx
+        call add(k*sx, 0.0_dp, sx)
+      end do
+    end if
+    if (c%wall_top) then
+      do k = 0, nbx
+        call add(k*sx, H, sx)
+      end do
+    end if
+    if (c%wall_left) then
+      do k = 0, nby
+        if (k == 0 .and. c%wall_bottom) cycle
+        if (k == nby .and. c%wall_top) cycle
+        call add(0.0_dp, k*sy, sy)
+      end do
+    end if
+    if (c%wall_right) then
+      do k = 0, nby
+        if (k == 0 .and. c%wall_bottom) cycle
+        if (k == nby .and. c%wall_top) cycle
+        call add(W, k*sy, sy)
+      end do
+    end if
+  contains
+    subroutine add(xa, ya, spacing)
+      real(dp), intent(in) :: xa, ya, spacing
+      real(dp) :: nxa, nya, tol, s
+      nw = nw + 1
+      if (.not. present(xw)) return
+      tol = 1.0e-6_dp*c%dx
+      nxa = 0.0_dp; nya = 0.0_dp
+      if (c%wall_left .and. abs(xa) < tol) nxa = nxa + 1.0_dp
+      if (c%wall_right .and. abs(xa - W) < tol) nxa = nxa - 1.0_dp
+      if (c%wall_bottom .and. abs(ya) < tol) nya = nya + 1.0_dp
+      if (c%wall_top .and. abs(ya - H) < tol) nya = nya - 1.0_dp
+      s = sqrt(nxa*nxa + nya*nya)
+      if (s > 0.0_dp) then
+        nxa = nxa/s; nya = nya/s
+      end if
+      xw(nw) = xa; yw(nw) = ya; wnx(nw) = nxa; wny(nw) = nya; db(nw) = spacing
+    end subroutine add
+  end subroutine geometry_walls
+
+  !> Fluid particles: positions, phase, hydrostatic density, mass = rho dx^2, initial concentration.
+  subroutine geometry_fluid(c, m, x, y, rho, mass, conc, phase)
+    type(case_t), intent(in) :: c
+    type(model_t), intent(in) :: m
+    real(dp), intent(out) :: x(:), y(:), rho(:), mass(:), conc(:)
+    integer, intent(out) :: phase(:)
+    integer :: i, j, nx, ny, ph, k
+    real(dp) :: xs, ys, acc, p, r2
+    real(dp), allocatable :: pcol(:, :)
+    integer, allocatable :: phs(:, :)
+    nx = nint(c%tank_width/c%dx); ny = nint(c%tank_height/c%dx)
+    allocate (pcol(nx, ny), phs(nx, ny))
+    do j = 1, ny
+      do i = 1, nx
+        phs(i, j) = site_phase(c, (i - 0.5_dp)*c%dx, (j - 0.5_dp)*c%dx)
+      end do
+    end do
+    ! hydrostatic pressure: weight of the fluid above each site in its column
+    do i = 1, nx
+      acc = 0.0_dp
+      do j = ny, 1, -1
+        ph = phs(i, j)
+        if (ph == 0) then
+          pcol(i, j) = 0.0_dp; cycle
+        end if
+        pcol(i, j) = c%gravity*(acc + 0.5_dp*m%rho0(ph)*c%dx)
+        acc = acc + m%rho0(ph)*c%dx
+      end do
+    end do
+    k = 0
+    do j = 1, ny
+      ys = (j - 0.5_dp)*c%dx
+      do i = 1, nx
+        ph = phs(i, j)
+        if (ph == 0) cycle
+        xs = (i - 0.5_dp)*c%dx
+        k = k + 1
+        x(k) = xs; y(k) = ys; phase(k) = ph
+        p = pcol(i, j)
+        rho(k) = eos_density(m, ph, p)
+        mass(k) = rho(k)*c%dx*c%dx
+        conc(k) = 0.0_dp
+        if (c%concentration .and. (c%conc_phase == 0 .or. c%conc_phase == ph)) then
+          r2 = (xs - c%conc_x0)**2 + (ys - c%conc_y0)**2
+          conc(k) = c%conc_c0*exp(-r2/(2.0_dp*c%conc_sigma0**2))
+        end if
+      end do
+    end do
+  end subroutine geometry_fluid
+end module sph2p_geometry

@@ -1,0 +1,109 @@
+!> sph2p_model: the resolved physical model of one run, built once from a case_t: smoothing length,
+!> kernel constants, per-phase equation-of-state constants (Tait: p = B((rho/rho0)^gamma - 1),
+!> B = c0^2 rho0/gamma) and the switches that say which physics the scene pays for. Everything the
+!> pair loops read is precomputed here; the loops never look at strings or the case itself.
+!> Automatic values: h_ref = height of the highest water site (+dx/2) above y = 0;
+!> c0_water = c0_factor*sqrt(g*h_ref) (g = 9.81 if gravity is 0); c0_air = c0_air_factor*c0_water.
+module sph2p_model
+  use sph2p_kinds, only: dp, pi, PHASE_WATER, PHASE_AIR
+  use sph2p_case, only: case_t, IFACE_GRENIER, IFACE_ST, IFACE_BOTH
+  use sph2p_kernel, only: kernel_alpha, kernel_w
+  implicit none
+  private
+  public :: model_t, model_build, eos_pressure, eos_density, eos_sound
+
+  type :: model_t
+    integer :: kern
+    real(dp) :: dx, h, hinv, akern, support2, eta2, w0, dxb
+    real(dp) :: gravity, cfl, alpha, xsph, sigma, normal_thresh, eps_iface
+    real(dp) :: rho0(2), gam(2), c0(2), bcoef(2), mu(2), diff(2)
+    real(dp) :: h_ref, vol0
+    real(dp) :: rho_min_ratio, rho_max_ratio
+    real(dp) :: width, height
+    logical :: walls(4)          ! left, right, bottom, top
+    integer :: shepard_every
+    logical :: two_phase, grenier_on, st_on, conc_on, laminar, xsph_on
+  end type model_t
+
+contains
+
+  !> Build the model from case c; h_ref_geom is the geometric water depth (m), has_air whether the
+  !> scene holds air particles. Also writes the automatic values back into c (resolved case).
+  subroutine model_build(c, h_ref_geom, has_air, m)
+    type(case_t), intent(inout) :: c
+    real(dp), intent(in) :: h_ref_geom
+    logical, intent(in) :: has_air
+    type(model_t), intent(out) :: m
+    real(dp) :: g
+    m%kern = c%kern
+    m%dx = c%dx
+    m%h = c%h_over_dx*c%dx
+    m%hinv = 1.0_dp/m%h
+    m%akern = kernel_alpha(m%kern, m%h)
+    m%support2 = (2.0_dp*m%h)**2
+    m%eta2 = 0.01_dp*m%h*m%h
+    m%w0 = kernel_w(m%kern, 0.0_dp, m%akern)
+    m%dxb = c%wall_spacing*c%dx
+    m%vol0 = c%dx*c%dx
+    m%gravity = c%gravity
+    m%cfl = c%cfl
+    m%alpha = c%alpha
+    m%xsph = c%xsph
+    m%sigma = c%sigma
+    m%normal_thresh = c%normal_eps/m%h
+    if (c%h_ref <= 0.0_dp) c%h_ref = h_ref_geom
+    m%h_ref = c%h_ref
+    g = c%gravity
+    if (g <= 0.0_dp) g = 9.81_dp
+    if (c%c0_water <= 0.0_dp) c%c0_water = c%c0_factor*sqrt(g*max(m%h_ref, c%dx))
+    if (c%c0_air <= 0.0_dp) c%c0_air = c%c0_air_factor*c%c0_water
+    m%rho0 = [c%rho0_water, c%rho0_air]
+    m%gam = [c%gamma_water, c%gamma_air]
+    m%c0 = [c%c0_water, c%c0_air]
+    m%bcoef = m%c0**2*m%rho0/m%gam
+    m%mu = [c%mu_water, c%mu_air]
+    m%diff = [c%diffusivity, c%diffusivity]
+    if (c%diffusivity_air >= 0.0_dp) m%diff(2) = c%diffusivity_air
+    m%eps_iface = c%interface_eps*abs((m%rho0(1) - m%rho0(2))/(m%rho0(1) + m%rho0(2)))
+    m%rho_min_ratio = c%rho_min_ratio
+    m%rho_max_ratio = c%rho_max_ratio
+    m%width = c%tank_width
+    m%height = c%tank_height
+    m%walls = [c%wall_left, c%wall_right, c%wall_bottom, c%wall_top]
+    m%shepard_every = c%shepard_every
+    m%two_phase = has_air
+    m%grenier_on = has_air .and. (c%iface == IFACE_GRENIER .or. c%iface == IFACE_BOTH) &
+                   .and. m%eps_iface > 0.0_dp
+    m%st_on = has_air .and. (c%iface == IFACE_ST .or. c%iface == IFACE_BOTH) .and. c%sigma > 0.0_dp
+    m%conc_on = c%concentration
+    m%laminar = c%laminar
+    m%xsph_on = c%xsph > 0.0_dp
+  end subroutine model_build
+
+  !> Tait pressure (Pa) of a particle of phase ph (1 water, 2 air) at density rho (kg/m^3).
+  elemental function eos_pressure(m, ph, rho) result(p)
+    type(model_t), intent(in) :: m
+    integer, intent(in) :: ph
+    real(dp), intent(in) :: rho
+    real(dp) :: p
+    p = m%bcoef(ph)*((rho/m%rho0(ph))**m%gam(ph) - 1.0_dp)
+  end function eos_pressure
+
+  !> Inverse Tait: density (kg/m^3) of phase ph at pressure p (Pa).
+  elemental function eos_density(m, ph, p) result(rho)
+    type(model_t), intent(in) :: m
+    integer, intent(in) :: ph
+    real(dp), intent(in) :: p
+    real(dp) :: rho
+    rho = m%rho0(ph)*max(1.0_dp + p/m%bcoef(ph), 1.0e-6_dp)**(1.0_dp/m%gam(ph))
+  end function eos_density
+
+  !> Local sound speed (m/s): c0 (rho/rho0)^((gamma-1)/2).
+  elemental function eos_sound(m, ph, rho) result(cs)
+    type(model_t), intent(in) :: m
+    integer, intent(in) :: ph
+    real(dp), intent(in) :: rho
+    real(dp) :: cs
+    cs = m%c0(ph)*(rho/m%rho0(ph))**(0.5_dp*(m%gam(ph) - 1.0_dp))
+  end function eos_sound
+end module sph2p_model

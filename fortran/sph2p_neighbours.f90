@@ -1,0 +1,165 @@
+!> sph2p_neighbours: cell-linked list with cells of the kernel support (2h). Each evaluation bins the
+!> fluid particles and physically reorders every fluid array by (cell, particle id) with a stable
+!> counting sort, so each cell is contiguous in memory and the order is a pure function of the
+!> positions: results do not depend on history (resume) or on the thread count. The three cells of a
+!> stencil row are contiguous too, so a particle's candidates are three index ranges.
+module sph2p_neighbours
+  use sph2p_kinds, only: dp
+  use sph2p_state, only: state_t, grid_t
+  implicit none
+  private
+  public :: grid_setup, sort_fluid, sort_walls, cell_of, row_range
+
+contains
+
+  !> Define a grid of cell size >= csize covering [xmin,xmax] x [ymin,ymax] (m).
+  subroutine grid_setup(g, xmin, xmax, ymin, ymax, csize, stat)
+    type(grid_t), intent(inout) :: g
+    real(dp), intent(in) :: xmin, xmax, ymin, ymax, csize
+    integer, intent(out) :: stat
+    g%xmin = xmin; g%ymin = ymin; g%xmax = xmax; g%ymax = ymax
+    g%ncx = max(1, floor((xmax - xmin)/csize))
+    g%ncy = max(1, floor((ymax - ymin)/csize))
+    g%csize = max((xmax - xmin)/g%ncx, (ymax - ymin)/g%ncy)
+    g%csize = max(g%csize, csize)
+    g%ncx = max(1, ceiling((xmax - xmin)/g%csize))
+    g%ncy = max(1, ceiling((ymax - ymin)/g%csize))
+    g%ncell = g%ncx*g%ncy
+    if (allocated(g%cstart)) deallocate (g%cstart)
+    if (allocated(g%wstart)) deallocate (g%wstart)
+    allocate (g%cstart(g%ncell + 1), g%wstart(g%ncell + 1), stat=stat)
+  end subroutine grid_setup
+
+  !> Cell index of point (x, y), or 0 when it lies outside the grid.
+  pure function cell_of(g, x, y) result(c)
+    type(grid_t), intent(in) :: g
+    real(dp), intent(in) :: x, y
+    integer :: c, ic, jc
+    c = 0
+    if (.not. (x >= g%xmin .and. x < g%xmax .and. y >= g%ymin .and. y < g%ymax)) return
+    ic = min(g%ncx, int((x - g%xmin)/g%csize) + 1)
+    jc = min(g%ncy, int((y - g%ymin)/g%csize) + 1)
+    c = ic + (jc - 1)*g%ncx
+  end function cell_of
+
+  !> For a particle in cell c, the index range [lo, hi] of stencil row dj (-1, 0, 1) in start array st.
+  pure subroutine row_range(g, st, c, dj, lo, hi)
+    type(grid_t), intent(in) :: g
+    integer, intent(in) :: st(:), c, dj
+    integer, intent(out) :: lo, hi
+    integer :: ic, jc, jr, c0, c1
+    ic = mod(c - 1, g%ncx) + 1
+    jc = (c - 1)/g%ncx + 1
+    jr = jc + dj
+    if (jr < 1 .or. jr > g%ncy) then
+      lo = 1; hi = 0; return
+    end if
+    c0 = max(ic - 1, 1) + (jr - 1)*g%ncx
+    c1 = min(ic + 1, g%ncx) + (jr - 1)*g%ncx
+    lo = st(c0); hi = st(c1 + 1) - 1
+  end subroutine row_range
+
+  !> Bin and reorder all fluid arrays by (cell, id). bad = index (before sorting) of a particle
+  !> outside the grid, 0 if none (then nothing is reordered).
+  subroutine sort_fluid(s, bad)
+    type(state_t), intent(inout) :: s
+    integer, intent(out) :: bad
+    integer :: k, c, n, idk
+    n = s%nf
+    bad = 0
+    associate (g => s%g)
+      do k = 1, n
+        c = cell_of(g, s%x(k), s%y(k))
+        if (c == 0) then
+          bad = k; return
+        end if
+        s%cell(k) = c
+      end do
+      ! iscr(id) = current position of particle id (ids are a permutation of 1..n)
+      do k = 1, n
+        s%iscr(s%id(k)) = k
+      end do
+      g%cstart = 0
+      do k = 1, n
+        g%cstart(s%cell(k) + 1) = g%cstart(s%cell(k) + 1) + 1
+      end do
+      g%cstart(1) = 1
+      do c = 2, g%ncell + 1
+        g%cstart(c) = g%cstart(c) + g%cstart(c - 1)
+      end do
+      ! stable placement in id order: perm(new) = old
+      do idk = 1, n
+        k = s%iscr(idk)
+        c = s%cell(k)
+        s%perm(g%cstart(c)) = k
+        g%cstart(c) = g%cstart(c) + 1
+      end do
+      ! restore starts
+      do c = g%ncell + 1, 2, -1
+        g%cstart(c) = g%cstart(c - 1)
+      end do
+      g%cstart(1) = 1
+    end associate
+    call permute_r(s%x); call permute_r(s%y); call permute_r(s%u); call permute_r(s%v)
+    call permute_r(s%rho); call permute_r(s%mass); call permute_r(s%conc)
+    call permute_r(s%xn); call permute_r(s%yn); call permute_r(s%un); call permute_r(s%vn)
+    call permute_r(s%rhon); call permute_r(s%concn)
+    call permute_i(s%phase); call permute_i(s%id); call permute_i(s%cell)
+  contains
+    subroutine permute_r(a)
+      real(dp), intent(inout) :: a(:)
+      integer :: kk
+      do kk = 1, n
+        s%rscr(kk) = a(s%perm(kk))
+      end do
+      a(1:n) = s%rscr(1:n)
+    end subroutine permute_r
+    subroutine permute_i(a)
+      integer, intent(inout) :: a(:)
+      integer :: kk
+      do kk = 1, n
+        s%iscr(kk) = a(s%perm(kk))
+      end do
+      a(1:n) = s%iscr(1:n)
+    end subroutine permute_i
+  end subroutine sort_fluid
+
+  !> Sort the (fixed) wall particles by cell once per call; walls outside the grid are an error (bad).
+  subroutine sort_walls(s, bad)
+    type(state_t), intent(inout) :: s
+    integer, intent(out) :: bad
+    integer :: k, c, n
+    integer, allocatable :: wc(:)
+    n = s%nw
+    bad = 0
+    allocate (wc(n))
+    associate (g => s%g)
+      do k = 1, n
+        c = cell_of(g, s%xw(k), s%yw(k))
+        if (c == 0) then
+          bad = k; return
+        end if
+        wc(k) = c
+      end do
+      g%wstart = 0
+      do k = 1, n
+        g%wstart(wc(k) + 1) = g%wstart(wc(k) + 1) + 1
+      end do
+      g%wstart(1) = 1
+      do c = 2, g%ncell + 1
+        g%wstart(c) = g%wstart(c) + g%wstart(c - 1)
+      end do
+      do k = 1, n
+        c = wc(k)
+        s%perm(g%wstart(c)) = k
+        g%wstart(c) = g%wstart(c) + 1
+      end do
+      do c = g%ncell + 1, 2, -1
+        g%wstart(c) = g%wstart(c - 1)
+      end do
+      g%wstart(1) = 1
+    end associate
+    s%xw = s%xw(s%perm(1:n)); s%yw = s%yw(s%perm(1:n))
+    s%wnx = s%wnx(s%perm(1:n)); s%wny = s%wny(s%perm(1:n)); s%wdb = s%wdb(s%perm(1:n))
+  end subroutine sort_walls
+end module sph2p_neighbours

@@ -1,0 +1,118 @@
+!> sph2p_run: what both entry points (the f2py API and the standalone solver) do with a case file:
+!> load and resolve it, generate the initial particles, and advance caller-owned arrays (fluid and
+!> walls in one set of arrays, particle k stays at index k) through sph2p_integrator.
+module sph2p_run
+  use sph2p_kinds, only: dp, i8, ERR_OK, ERR_CASE, ERR_ALLOC, MSG_LEN, PHASE_WALL, PHASE_WATER, PHASE_AIR
+  use sph2p_case, only: case_t, case_read
+  use sph2p_model, only: model_t, model_build, eos_pressure
+  use sph2p_geometry, only: geometry_count, geometry_walls, geometry_fluid
+  use sph2p_state, only: state_t
+  use sph2p_integrator, only: run_setup, run_advance, NPROF, NINFO
+  implicit none
+  private
+  public :: load_case, init_arrays, advance_arrays
+
+contains
+
+  !> Read and resolve the case: c (automatic values filled), model m, particle counts.
+  subroutine load_case(path, c, m, nfluid, nwall, ierr, msg)
+    character(len=*), intent(in) :: path
+    type(case_t), intent(out) :: c
+    type(model_t), intent(out) :: m
+    integer, intent(out) :: nfluid, nwall, ierr
+    character(len=MSG_LEN), intent(out) :: msg
+    integer :: nwat, nair
+    real(dp) :: depth, est
+    call case_read(path, c, ierr, msg)
+    if (ierr /= ERR_OK) return
+    est = (c%tank_width/c%dx)*(c%tank_height/c%dx)
+    if (est > 2.0e8_dp) then
+      ierr = ERR_ALLOC
+      write (msg, '(a,es10.3,a)') 'dx too small: the tank would hold about ', est, &
+        ' particles (more than memory allows; at most 2e8)'
+      return
+    end if
+    call geometry_count(c, nwat, nair, nwall, depth)
+    nfluid = nwat + nair
+    if (nfluid == 0) then
+      ierr = ERR_CASE; msg = 'no fluid particles: the blocks cover no lattice site (check dx and the blocks)'
+      return
+    end if
+    call model_build(c, depth, nair > 0, m)
+  end subroutine load_case
+
+  !> Fill caller arrays (length n = nfluid + nwall) with the initial state: fluid first, then walls.
+  subroutine init_arrays(c, m, n, x, y, u, v, rho, p, mass, conc, phase, ierr, msg)
+    type(case_t), intent(in) :: c
+    type(model_t), intent(in) :: m
+    integer, intent(in) :: n
+    real(dp), intent(out) :: x(n), y(n), u(n), v(n), rho(n), p(n), mass(n), conc(n)
+    integer, intent(out) :: phase(n)
+    integer, intent(out) :: ierr
+    character(len=MSG_LEN), intent(out) :: msg
+    integer :: nwat, nair, nwall, nf
+    real(dp) :: depth
+    real(dp), allocatable :: wnx(:), wny(:), db(:)
+    ierr = ERR_OK; msg = ''
+    call geometry_count(c, nwat, nair, nwall, depth)
+    nf = nwat + nair
+    if (nf + nwall /= n) then
+      ierr = ERR_CASE; write (msg, '(a,i0,a,i0)') 'array length ', n, ' does not match the case: ', nf + nwall
+      return
+    end if
+    call geometry_fluid(c, m, x(1:nf), y(1:nf), rho(1:nf), mass(1:nf), conc(1:nf), phase(1:nf))
+    allocate (wnx(nwall), wny(nwall), db(nwall))
+    call geometry_walls(c, nwall, x(nf + 1:n), y(nf + 1:n), wnx, wny, db)
+    phase(nf + 1:n) = PHASE_WALL
+    rho(nf + 1:n) = m%rho0(1); mass(nf + 1:n) = m%rho0(1)*c%dx*c%dx; conc(nf + 1:n) = 0
+    u = 0; v = 0; p = 0
+    p(1:nf) = eos_pressure(m, phase(1:nf), rho(1:nf))
+  end subroutine init_arrays
+
+  !> Advance caller arrays from (t, nstep) to t_stop or max_steps steps; see docs/internals.md.
+  subroutine advance_arrays(c, m, n, x, y, u, v, rho, p, mass, conc, phase, t, nstep, t_stop, &
+                            max_steps, info, prof, ierr, msg)
+    type(case_t), intent(in) :: c
+    type(model_t), intent(in) :: m
+    integer, intent(in) :: n, max_steps
+    real(dp), intent(inout) :: x(n), y(n), u(n), v(n), rho(n), p(n), mass(n), conc(n)
+    integer, intent(in) :: phase(n)
+    real(dp), intent(inout) :: t
+    integer(i8), intent(inout) :: nstep
+    real(dp), intent(in) :: t_stop
+    real(dp), intent(out) :: info(NINFO), prof(NPROF)
+    integer, intent(out) :: ierr
+    character(len=MSG_LEN), intent(out) :: msg
+    type(state_t) :: s
+    integer :: nf, nw, k, i
+    integer, allocatable :: fidx(:)
+    info = 0; prof = 0
+    nf = count(phase == PHASE_WATER .or. phase == PHASE_AIR)
+    call geometry_walls(c, nw)
+    if (nf + nw /= n .or. nf == 0) then
+      ierr = ERR_CASE
+      write (msg, '(a,i0,a,i0,a,i0,a)') 'arrays do not match the case: ', n, ' particles given, ', nf, &
+        ' fluid + ', nw, ' walls expected'
+      return
+    end if
+    call run_setup(m, s, nf, nw, ierr, msg)
+    if (ierr /= ERR_OK) return
+    allocate (fidx(nf))
+    k = 0
+    do i = 1, n
+      if (phase(i) == PHASE_WATER .or. phase(i) == PHASE_AIR) then
+        k = k + 1; fidx(k) = i
+        s%x(k) = x(i); s%y(k) = y(i); s%u(k) = u(i); s%v(k) = v(i); s%rho(k) = rho(i)
+        s%mass(k) = mass(i); s%conc(k) = conc(i); s%phase(k) = phase(i); s%id(k) = k
+      end if
+    end do
+    s%ext = fidx
+    call geometry_walls(c, nw, s%xw, s%yw, s%wnx, s%wny, s%wdb)
+    call run_advance(m, s, t, nstep, t_stop, max_steps, info, prof, ierr, msg)
+    do k = 1, nf
+      i = fidx(s%id(k))
+      x(i) = s%x(k); y(i) = s%y(k); u(i) = s%u(k); v(i) = s%v(k); rho(i) = s%rho(k)
+      p(i) = s%p(k); conc(i) = s%conc(k)
+    end do
+  end subroutine advance_arrays
+end module sph2p_run

@@ -1,0 +1,62 @@
+!> sph2p_state: structure-of-arrays storage of one run's working state inside a call of the core:
+!> fluid particles (sorted by cell each evaluation), the previous-level copies the predictor-corrector
+!> needs, the rates, the per-evaluation derived fields, the wall particles and the cell grid.
+!> It lives only for the duration of one API call; nothing is kept in module variables.
+module sph2p_state
+  use sph2p_kinds, only: dp
+  implicit none
+  private
+  public :: state_t, state_alloc, grid_t
+
+  !> Uniform cell grid of cell size >= 2h over the domain; cell index ic + (jc-1)*ncx.
+  type :: grid_t
+    real(dp) :: xmin = 0, ymin = 0, xmax = 0, ymax = 0, csize = 1
+    integer :: ncx = 1, ncy = 1, ncell = 1
+    integer, allocatable :: cstart(:)   ! fluid: first sorted index of each cell, cstart(ncell+1) = nf+1
+    integer, allocatable :: wstart(:)   ! walls: same for the wall arrays
+  end type grid_t
+
+  type :: state_t
+    integer :: nf = 0, nw = 0
+    ! fluid state (current level) and identity
+    real(dp), allocatable :: x(:), y(:), u(:), v(:), rho(:), mass(:), conc(:)
+    integer, allocatable :: phase(:), id(:), cell(:)
+    integer, allocatable :: ext(:)     ! caller's (1-based) index of the particle with id k (not permuted)
+    ! level-n copies for the predictor-corrector
+    real(dp), allocatable :: xn(:), yn(:), un(:), vn(:), rhon(:), concn(:)
+    ! derived per evaluation
+    real(dp), allocatable :: p(:), cs(:), vol(:)
+    ! rates
+    real(dp), allocatable :: ax(:), ay(:), drho(:), xv(:), yv(:), dconc(:), mumax(:)
+    ! surface tension: colour gradient, unit normal, validity
+    real(dp), allocatable :: cnx(:), cny(:), nhx(:), nhy(:)
+    logical, allocatable :: nvalid(:)
+    ! walls (fixed), sorted by cell
+    real(dp), allocatable :: xw(:), yw(:), wnx(:), wny(:), wdb(:)
+    ! sorting scratch
+    integer, allocatable :: perm(:), iscr(:), cnt(:)
+    real(dp), allocatable :: rscr(:)
+    type(grid_t) :: g
+  end type state_t
+
+contains
+
+  !> Allocate every array for nf fluid and nw wall particles; stat /= 0 on failure.
+  subroutine state_alloc(s, nf, nw, stat)
+    type(state_t), intent(inout) :: s
+    integer, intent(in) :: nf, nw
+    integer, intent(out) :: stat
+    integer :: k
+    s%nf = nf; s%nw = nw
+    allocate (s%x(nf), s%y(nf), s%u(nf), s%v(nf), s%rho(nf), s%mass(nf), s%conc(nf), &
+              s%phase(nf), s%id(nf), s%cell(nf), s%ext(nf), s%xn(nf), s%yn(nf), s%un(nf), s%vn(nf), &
+              s%rhon(nf), s%concn(nf), s%p(nf), s%cs(nf), s%vol(nf), s%ax(nf), s%ay(nf), &
+              s%drho(nf), s%xv(nf), s%yv(nf), s%dconc(nf), s%mumax(nf), s%cnx(nf), s%cny(nf), &
+              s%nhx(nf), s%nhy(nf), s%nvalid(nf), s%xw(nw), s%yw(nw), s%wnx(nw), s%wny(nw), &
+              s%wdb(nw), s%perm(max(nf, nw)), s%iscr(max(nf, nw)), s%rscr(max(nf, nw)), stat=stat)
+    if (stat /= 0) return
+    s%ext = [(k, k = 1, nf)]
+    s%dconc = 0.0_dp; s%xv = 0.0_dp; s%yv = 0.0_dp
+    s%cnx = 0.0_dp; s%cny = 0.0_dp; s%nhx = 0.0_dp; s%nhy = 0.0_dp; s%nvalid = .false.
+  end subroutine state_alloc
+end module sph2p_state
