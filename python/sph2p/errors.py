@@ -71,9 +71,9 @@ class SolverError(Sph2pError, RuntimeError):
     Attributes
     ----------
     step : int or None
-        Step counter of the last good state (the failing step is the next one).
+        The step that failed (the last good state is that of step - 1).
     time : float or None
-        Simulated time of the last good state, in s.
+        Simulated time at the start of the failing step (the last good state), in s.
     particle : int or None
         1-based index of the failing particle (as in the solver), ``None`` if unknown.
     phase : str or None
@@ -128,11 +128,23 @@ class SolverError(Sph2pError, RuntimeError):
 
 _NUM = r"[-+]?(?:\d+\.?\d*|\.\d+)(?:[eEdD][-+]?\d+)?"
 _FIELD_PATTERNS = {
-    "step": (r"\bstep\b\s*[=:#]?\s*(\d+)", int),
-    "time": (rf"\b(?:time|t)\b\s*[=:]?\s*({_NUM})", lambda s: float(re.sub("[dD]", "e", s))),
-    "particle": (r"\bparticle\b\s*[=:#]?\s*(\d+)", int),
-    "phase": (r"\bphase\b\s*[=:]?\s*([A-Za-z0-9_]+)", str),
-    "quantity": (r"\bquantity\b\s*[=:]?\s*([A-Za-z_][A-Za-z0-9_/]*)", str),
+    # Each key lists patterns tried in order: the core writes e.g. "step 1234, t = 5.1E-01 s:
+    # particle 77 (water) at (0.1, 0.2) m: density rho/rho0 = 1.6 out of band"; key=value
+    # spellings ("phase=water", "quantity: rho") are accepted too.
+    "step": ([r"\bstep\b\s*[=:#]?\s*(\d+)"], int),
+    "time": ([rf"\b(?:time|t)\b\s*[=:]?\s*({_NUM})"], lambda s: float(re.sub("[dD]", "e", s))),
+    "particle": ([r"\bparticle\b\s*[=:#]?\s*(\d+)"], int),
+    "phase": (
+        [r"\bphase\b\s*[=:]?\s*([A-Za-z0-9_]+)", r"\bparticle\s+\d+\s*\(\s*([A-Za-z_]+)"],
+        str,
+    ),
+    "quantity": (
+        [
+            r"\bquantity\b\s*[=:]?\s*([A-Za-z_][A-Za-z0-9_/]*)",
+            r"\)\s*m\s*:\s*([A-Za-z_][A-Za-z0-9_/]*)",
+        ],
+        str,
+    ),
 }
 
 
@@ -142,13 +154,15 @@ def parse_solver_message(errmsg: str) -> dict:
     Accepts ``key=value``, ``key: value`` and ``key value`` spellings; missing keys are absent.
     """
     out: dict = {}
-    for key, (pattern, conv) in _FIELD_PATTERNS.items():
-        m = re.search(pattern, errmsg, flags=re.IGNORECASE)
-        if m:
-            try:
-                out[key] = conv(m.group(1))
-            except ValueError:
-                pass
+    for key, (patterns, conv) in _FIELD_PATTERNS.items():
+        for pattern in patterns:
+            m = re.search(pattern, errmsg, flags=re.IGNORECASE)
+            if m:
+                try:
+                    out[key] = conv(m.group(1))
+                    break
+                except ValueError:
+                    pass
     return out
 
 

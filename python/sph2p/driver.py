@@ -1,0 +1,540 @@
+"""Running a case: the :class:`Simulation` owns the particle arrays and drives ``sph2p._core``.
+
+The compiled core is stateless between calls: Python owns the arrays (float64, contiguous, one per
+field), the time and the step counter, and hands them to ``_core.advance`` in chunks of steps so a
+progress bar can move. Frames are written at t = 0, every ``dt_out`` and at ``t_end``.
+
+>>> sim = Simulation(Case.load("dam_break").set(dx=0.01))      # doctest: +SKIP
+>>> stats = sim.run(output="dam.h5")                            # doctest: +SKIP
+>>> stats.particle_steps_per_s                                  # doctest: +SKIP
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import shutil
+import sys
+import tempfile
+import time as _time
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .case import Case
+from .errors import (
+    BadFileError,
+    CaseError,
+    CoreNotAvailableError,
+    MemoryLimitError,
+    OutputError,
+    SolverError,
+    Sph2pError,
+)
+
+__all__ = [
+    "Simulation",
+    "RunStats",
+    "run",
+    "output_times",
+    "default_chunk",
+    "PROFILE_PARTS",
+    "core",
+]
+
+FIELDS = ("x", "y", "u", "v", "rho", "p", "mass", "conc")
+"""Float64 arrays owned by a simulation, in the order the core's API takes them."""
+
+PROFILE_PARTS = (
+    "neighbours",
+    "forces",
+    "surface_tension",
+    "concentration",
+    "boundary",
+    "filter",
+    "integration",
+    "spare",
+)
+"""Names of the core's ``prof(8)`` entries (seconds per part)."""
+
+INFO_KEYS = {
+    0: "steps",
+    1: "dt_last",
+    2: "dt_min",
+    3: "dt_max",
+    4: "max_speed",
+    5: "max_density_error",
+    6: "c0_water",
+    7: "c0_air",
+    8: "h",
+    9: "failing_particle",
+    10: "kinetic_energy",
+    11: "n_fluid",
+}
+"""Names of the core's ``info(16)`` entries (0-based index -> name)."""
+
+ERR_OK, ERR_CASE, ERR_SOLVER, ERR_ALLOC, ERR_IO = 0, 1, 2, 3, 4
+
+
+def default_chunk(n: int) -> int:
+    """Steps per core call: about 1e6 particle-steps (a fraction of a second), 10 to 2000.
+
+    It depends on n only, never on timing, so a resumed run cuts its calls at the same steps as an
+    uninterrupted one (calls also end at every output time).
+    """
+    return int(min(2000, max(10, round(1.0e6 / max(n, 1)))))
+
+
+def core():
+    """The compiled core ``sph2p._core`` (raises CoreNotAvailableError if it is not built)."""
+    try:
+        from . import _core  # type: ignore[attr-defined]
+    except ImportError as e:
+        raise CoreNotAvailableError(
+            f"the compiled core sph2p._core is not available ({e}); build and install sph2p "
+            "with `pip install --no-build-isolation -e .` (or `pip install .`)"
+        ) from None
+    # f2py puts the routines of a Fortran module under the module's name (sph2p_api); the
+    # contract's flat spelling (_core.count_particles) is accepted too.
+    return getattr(_core, "sph2p_api", _core)
+
+
+def _msg(errmsg: Any) -> str:
+    """The core's 512-byte errmsg as one stripped line of text."""
+    if isinstance(errmsg, np.ndarray):
+        errmsg = errmsg.tobytes()
+    if isinstance(errmsg, bytes):
+        errmsg = errmsg.decode("utf-8", errors="replace")
+    return " ".join(str(errmsg).replace("\x00", " ").split())
+
+
+def _raise_for(ierr: int, errmsg: Any, what: str, **solver_fallback: Any) -> None:
+    """Turn a nonzero ``ierr`` of the core into the matching exception."""
+    if ierr == ERR_OK:
+        return
+    text = _msg(errmsg) or f"{what} failed (ierr = {ierr})"
+    if ierr == ERR_CASE:
+        raise CaseError(text)
+    if ierr == ERR_SOLVER:
+        raise SolverError.from_core(text, **solver_fallback)
+    if ierr == ERR_ALLOC:
+        raise MemoryLimitError(text, param="dx")
+    if ierr == ERR_IO:
+        raise OutputError(text)
+    raise Sph2pError(f"{what}: unexpected ierr = {ierr}: {text}")
+
+
+def output_times(t_end: float, dt_out: float) -> np.ndarray:
+    """Output times 0, dt_out, 2 dt_out, ... < t_end, then t_end (s).
+
+    Each is ``k * dt_out`` (no accumulated rounding); a multiple within 1e-9 dt_out of t_end is
+    merged into t_end.
+    """
+    k = int(math.floor(t_end / dt_out * (1 + 1e-12)))
+    times = [i * dt_out for i in range(k + 1) if i * dt_out < t_end - 1e-9 * dt_out]
+    times.append(float(t_end))
+    return np.array(times, dtype=np.float64)
+
+
+@dataclass
+class RunStats:
+    """What a run did. Throughput counts every particle (fluid and walls)."""
+
+    n_particles: int
+    """All particles, fluid and walls."""
+    n_fluid: int
+    n_steps: int
+    """Steps taken by this call (a resumed run counts only its own)."""
+    wall_s: float
+    """Wall-clock seconds of this call."""
+    particle_steps_per_s: float
+    """n_particles * n_steps / wall_s."""
+    t_end: float
+    """Simulated time reached, s."""
+    output: str | None
+    step: int = 0
+    """Step counter at the end (includes the steps before a resume)."""
+    t_start: float = 0.0
+    """Simulated time at the start (> 0 for a resumed run), s."""
+    frames_written: int = 0
+    resumed: bool = False
+    threads: int = 0
+    profile: dict[str, float] | None = None
+    """Seconds per part: the core's parts, ``output`` (Python writing frames), ``other``."""
+    info: dict[str, float] = field(default_factory=dict)
+    """The core's diagnostics of the last call (dt, max speed, c0, ...)."""
+
+    def to_dict(self) -> dict[str, Any]:
+        """A JSON-ready dict."""
+        return asdict(self)
+
+
+class Simulation:
+    """A case's particles, owned as contiguous float64 arrays, advanced by the compiled core.
+
+    Parameters
+    ----------
+    case : a :class:`Case`, a bundled case name or a case file path.
+
+    Attributes
+    ----------
+    t : float
+        Simulated time, s.
+    step : int
+        Step counter.
+    x, y, u, v, rho, p, mass, conc : numpy.ndarray (float64, length n)
+        Positions (m), velocities (m/s), density (kg/m^3), pressure (Pa), mass (kg/m),
+        concentration. ``phase`` is int32 (0 wall, 1 water, 2 air).
+    """
+
+    def __init__(self, case: Case | str | os.PathLike):
+        if not isinstance(case, Case):
+            case = Case.load(case)
+        self.case = case.copy()
+        self._core = core()
+        self._tmpdir = tempfile.mkdtemp(prefix="sph2p-")
+        self.casefile = os.path.join(self._tmpdir, "case.nml")
+        self.case.write_namelist(self.casefile)
+        self.resolved = self.case.params
+        self._resolve()
+        n, ierr, errmsg = self._core.count_particles(self.casefile)
+        _raise_for(int(ierr), errmsg, "count_particles")
+        self.n = int(n)
+        try:
+            self.arrays: dict[str, np.ndarray] = {k: np.zeros(self.n) for k in FIELDS}
+            self.phase = np.zeros(self.n, dtype=np.int32)
+        except MemoryError:
+            raise MemoryLimitError(
+                f"dx = {self.case['dx']!r}: {self.n} particles, more particles than memory allows",
+                param="dx",
+            ) from None
+        a = self.arrays
+        ierr, errmsg = self._core.init_particles(
+            self.casefile,
+            a["x"],
+            a["y"],
+            a["u"],
+            a["v"],
+            a["rho"],
+            a["p"],
+            a["mass"],
+            a["conc"],
+            self.phase,
+        )
+        _raise_for(int(ierr), errmsg, "init_particles")
+        self.t = 0.0
+        self.step = 0
+        self.n_fluid = int(np.count_nonzero(self.phase > 0))
+        self.last_info: dict[str, float] = {}
+
+    def _resolve(self) -> None:
+        """Let the core fill the automatic values (c0, h_ref); advance() reads that file."""
+        fn = getattr(self._core, "resolve_case", None)
+        if fn is None:
+            return
+        out = os.path.join(self._tmpdir, "resolved.nml")
+        ierr, errmsg = fn(self.casefile, out)
+        _raise_for(int(ierr), errmsg, "resolve_case")
+        from .io import _params_from_namelist
+
+        text = Path(out).read_text(encoding="utf-8", errors="replace")
+        params = _params_from_namelist(text)
+        if params:
+            self.resolved = {k: params.get(k, v) for k, v in self.case.params.items()}
+            self.casefile = out
+
+    # --- the arrays
+    def __getattr__(self, name: str) -> np.ndarray:
+        arrays = self.__dict__.get("arrays")
+        if arrays is not None and name in arrays:
+            return arrays[name]
+        raise AttributeError(f"'Simulation' object has no attribute {name!r}")
+
+    def state(self) -> dict[str, np.ndarray]:
+        """A copy of the current arrays (``phase`` as int8, as in the output)."""
+        out = {k: v.copy() for k, v in self.arrays.items()}
+        out["phase"] = self.phase.astype(np.int8)
+        return out
+
+    def set_state(self, fields: Any, *, time: float, step: int) -> None:
+        """Load arrays (e.g. a frame of an output), the time (s) and step counter."""
+        for k in FIELDS:
+            if k == "conc" and (k not in fields or fields[k] is None):
+                self.arrays[k][:] = 0.0
+                continue
+            src = np.asarray(fields[k], dtype=np.float64)
+            if src.shape != (self.n,):
+                raise CaseError(f"state field {k}: shape {src.shape}, the case has ({self.n},)")
+            self.arrays[k][:] = src
+        ph = np.asarray(fields["phase"])
+        if ph.shape != (self.n,) or not np.array_equal(ph.astype(np.int32), self.phase):
+            raise CaseError("state field phase: does not match the case's particles")
+        self.t = float(time)
+        self.step = int(step)
+
+    # --- stepping
+    def advance(self, t_stop: float, max_steps: int = 1000, threads: int = 0) -> dict[str, Any]:
+        """Advance until ``t_stop`` (s) or ``max_steps`` steps; return the core's info and prof.
+
+        Raises :class:`SolverError` on a failure; the arrays then hold the last good state.
+        """
+        a = self.arrays
+        t_out, nstep_out, info, prof, ierr, errmsg = self._core.advance(
+            self.casefile,
+            a["x"],
+            a["y"],
+            a["u"],
+            a["v"],
+            a["rho"],
+            a["p"],
+            a["mass"],
+            a["conc"],
+            self.phase,
+            float(self.t),
+            int(self.step),
+            float(t_stop),
+            int(max_steps),
+            int(threads),
+        )
+        taken = int(nstep_out) - self.step
+        self.t = float(t_out)
+        self.step = int(nstep_out)
+        info = np.asarray(info)
+        self.last_info = {name: float(info[i]) for i, name in INFO_KEYS.items()}
+        out = {"info": self.last_info, "prof": np.asarray(prof, dtype=np.float64), "taken": taken}
+        if int(ierr):
+            particle = int(info[9]) or None
+            _raise_for(
+                int(ierr), errmsg, "advance", step=self.step + 1, time=self.t, particle=particle
+            )
+        return out
+
+    # --- running
+    def run(
+        self,
+        output: str | os.PathLike | None = None,
+        progress: bool = True,
+        threads: int = 0,
+        resume: bool = False,
+        profile: bool = False,
+        chunk_steps: int | None = None,
+    ) -> RunStats:
+        """Run to ``t_end``, writing frames to ``output`` (HDF5, plus ``.xmf``) if given.
+
+        Parameters
+        ----------
+        output : path of the ``.h5`` file (None: nothing written).
+        progress : show a progress bar on stderr (simulated time, steps, ETA).
+        threads : OpenMP threads (0 = the core's default).
+        resume : continue an existing ``output`` from its last complete frame (same case); a
+            missing file starts afresh; a finished one returns at once.
+        profile : return seconds per part in :attr:`RunStats.profile`.
+        chunk_steps : steps per core call (default :func:`default_chunk`, from n).
+
+        On a solver failure the last good state is written as a final frame (attribute
+        ``failed``) and :class:`SolverError` is raised.
+        """
+        from .io import H5Writer
+
+        t0 = _time.perf_counter()
+        p = self.case.params
+        targets = output_times(p["t_end"], p["dt_out"])
+        writer = None
+        resumed = False
+        if output is not None:
+            writer = H5Writer(output, self.resolved, self.n, resume=resume)
+            last = writer.resume_point() if resume else None
+            if last is not None:
+                self.set_state(last, time=last.time, step=last.step)
+                resumed = True
+        t_start, step_start = self.t, self.step
+        prof = np.zeros(len(PROFILE_PARTS))
+        t_output = 0.0
+        frames = 0
+
+        def write(failed: str | None = None) -> None:
+            nonlocal t_output, frames
+            if writer is None:
+                return
+            tw = _time.perf_counter()
+            if failed and writer.last_step == self.step:
+                writer.mark_failed(failed)  # the last frame is already this state
+            else:
+                writer.write_frame(self.t, self.step, self.state(), failed=failed)
+                frames += 1
+            t_output += _time.perf_counter() - tw
+
+        if writer is not None and writer.n_frames == 0:
+            write()
+        pending = [t for t in targets if t > self.t + 1e-12 * max(1.0, abs(self.t))]
+        if self.t > targets[-1] * (1 + 1e-12):
+            raise CaseError(
+                f"t_end = {p['t_end']!r}: the output already reaches t = {self.t!r} s",
+                param="t_end",
+                value=p["t_end"],
+            )
+        bar = _Progress(p["t_end"], self.t, enabled=progress, label=self.case.name)
+        chunk = int(chunk_steps) if chunk_steps else default_chunk(self.n)
+        try:
+            for t_stop in pending:
+                while self.t < t_stop:
+                    try:
+                        out = self.advance(t_stop, chunk, threads)
+                    except SolverError as e:
+                        write(failed=e.message)
+                        raise
+                    prof += out["prof"][: len(PROFILE_PARTS)]
+                    if out["taken"] <= 0 and self.t < t_stop:
+                        raise SolverError(
+                            f"step {self.step + 1}, t = {self.t:.6g} s: the core made no progress "
+                            f"towards t = {t_stop:.6g} s",
+                            step=self.step + 1,
+                            time=self.t,
+                        )
+                    bar.update(self.t, self.step)
+                write()
+        finally:
+            bar.close()
+        wall = _time.perf_counter() - t0
+        n_steps = self.step - step_start
+        prof_d = None
+        if profile:
+            prof_d = {name: float(v) for name, v in zip(PROFILE_PARTS, prof, strict=True)}
+            prof_d["output"] = t_output
+            prof_d["other"] = max(0.0, wall - float(prof.sum()) - t_output)
+        return RunStats(
+            n_particles=self.n,
+            n_fluid=self.n_fluid,
+            n_steps=n_steps,
+            wall_s=wall,
+            particle_steps_per_s=(self.n * n_steps / wall) if wall > 0 else 0.0,
+            t_end=self.t,
+            output=None if output is None else str(output),
+            step=self.step,
+            t_start=t_start,
+            frames_written=frames,
+            resumed=resumed,
+            threads=int(threads),
+            profile=prof_d,
+            info=dict(self.last_info),
+        )
+
+    # --- cleanup
+    def close(self) -> None:
+        """Remove the temporary case files."""
+        tmp = self.__dict__.get("_tmpdir")
+        if tmp:
+            shutil.rmtree(tmp, ignore_errors=True)
+            self._tmpdir = None
+
+    def __enter__(self) -> Simulation:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    def __del__(self) -> None:
+        try:
+            self.close()
+        except Exception:  # noqa: BLE001 - never raise from a finaliser
+            pass
+
+    def __repr__(self) -> str:
+        n = self.__dict__.get("n", "?")
+        return f"Simulation({self.case.name!r}, n={n}, t={self.__dict__.get('t', 0.0):.6g} s)"
+
+
+class _Progress:
+    """Progress on stderr: tqdm when available, else a plain updating line."""
+
+    def __init__(self, t_end: float, t0: float, *, enabled: bool, label: str):
+        self.enabled = enabled
+        self.t_end = float(t_end)
+        self.t0 = float(t0)
+        self.start = _time.perf_counter()
+        self.bar = None
+        self._last_print = 0.0
+        if not enabled:
+            return
+        try:
+            from tqdm import tqdm
+        except ImportError:
+            tqdm = None
+        if tqdm is not None:
+            self.bar = tqdm(
+                total=self.t_end,
+                initial=self.t0,
+                unit="s",
+                desc=label,
+                file=sys.stderr,
+                bar_format="{desc}: {percentage:3.0f}%|{bar}| t = {n:.4g}/{total:.4g} s "
+                "[{elapsed}<{remaining}{postfix}]",
+                dynamic_ncols=True,
+            )
+        self.label = label
+
+    def update(self, t: float, step: int) -> None:
+        if not self.enabled:
+            return
+        if self.bar is not None:
+            self.bar.n = min(t, self.t_end)
+            self.bar.set_postfix_str(f"steps {step}", refresh=False)
+            self.bar.refresh()
+            return
+        now = _time.perf_counter()
+        if now - self._last_print < 0.5 and t < self.t_end:
+            return
+        self._last_print = now
+        done = (t - self.t0) / max(self.t_end - self.t0, 1e-300)
+        el = now - self.start
+        eta = el * (1 - done) / done if done > 0 else float("nan")
+        sys.stderr.write(
+            f"\r{self.label}: t = {t:.4g}/{self.t_end:.4g} s  {100 * done:5.1f}%  steps {step}  "
+            f"ETA {_hms(eta)} "
+        )
+        sys.stderr.flush()
+
+    def close(self) -> None:
+        if not self.enabled:
+            return
+        if self.bar is not None:
+            self.bar.close()
+        else:
+            sys.stderr.write("\n")
+            sys.stderr.flush()
+
+
+def _hms(s: float) -> str:
+    if not math.isfinite(s):
+        return "--:--"
+    s = int(s)
+    return (
+        f"{s // 3600}:{s % 3600 // 60:02d}:{s % 60:02d}"
+        if s >= 3600
+        else f"{s // 60:02d}:{s % 60:02d}"
+    )
+
+
+def run(
+    case: Case | str | os.PathLike,
+    output: str | os.PathLike | None = None,
+    **kwargs: Any,
+) -> RunStats:
+    """Run a case (a :class:`Case`, bundled name or file path) to ``t_end``.
+
+    Keyword arguments go to :meth:`Simulation.run` (``progress``, ``threads``, ``resume``,
+    ``profile``, ``chunk_steps``), except ``set``: a dict of overrides applied to a copy of the
+    case.
+    """
+    overrides = kwargs.pop("set", None)
+    if not isinstance(case, Case):
+        case = Case.load(case)
+    if overrides:
+        case = case.copy().set(**overrides)
+    with Simulation(case) as sim:
+        return sim.run(output, **kwargs)
+
+
+_ = BadFileError  # re-exported for callers catching run() errors
