@@ -90,10 +90,13 @@ def case_path(name_or_path: str | os.PathLike) -> Path:
 # ----------------------------------------------------------------------------- parsing
 
 
-def parse_namelist_text(text: str, *, source: str = "<string>") -> dict[str, Any]:
+def parse_namelist_text(
+    text: str, *, source: str = "<string>", strict: bool = True
+) -> dict[str, Any]:
     """Parse namelist text into ``{name: value}`` (raw Python values, arrays as dicts by index).
 
     Only the group ``&sph2p`` is read. Every problem becomes a one-line :class:`CaseError`.
+    With ``strict=False`` names missing from the schema (a newer core's) are kept, not refused.
     """
     import f90nml
 
@@ -129,7 +132,7 @@ def parse_namelist_text(text: str, *, source: str = "<string>") -> dict[str, Any
                 f"{source}: '{key}' is not a parameter (derived-type syntax '%')", param=name
             )
         p = schema.BY_NAME.get(name)
-        if p is None:
+        if p is None and strict:
             err = schema.unknown_name_error(name)
             raise CaseError(f"{source}: {err}", param=name) from None
         first = start.get(key, start.get(name))

@@ -413,27 +413,31 @@ def _params_from_namelist(text: str) -> dict[str, Any]:
 
     params = schema.defaults()
     try:
-        raw = parse_namelist_text(text, source="raw header")
+        raw = parse_namelist_text(text, source="namelist", strict=False)
     except CaseError:
-        try:
-            import contextlib
-            import io as _io
-
-            import f90nml
-
-            with contextlib.redirect_stdout(_io.StringIO()):
-                nml = f90nml.reads(text)
-            return {k: v for k, v in nml.get("sph2p", {}).items() if not k.startswith("_")}
-        except Exception:  # noqa: BLE001 - any parser failure means "no case available"
-            return {}
+        return {}
     for name, value in raw.items():
+        p = schema.BY_NAME.get(name)
         try:
-            if isinstance(value, dict) and not schema.BY_NAME[name].length:
+            if p is None:
+                raise KeyError(name)
+            if isinstance(value, dict) and not p.length:
                 value = value.get(1)
             schema.set_value(params, name, value)
         except (CaseError, KeyError):
-            params[name] = value
+            params[name] = _plain(value)
     return params
+
+
+def _plain(value: Any) -> Any:
+    """A parsed namelist value as JSON-ready Python (strings stripped, arrays as lists)."""
+    if isinstance(value, dict):
+        return [_plain(v) for _, v in sorted(value.items())]
+    if isinstance(value, list):
+        return [_plain(v) for v in value]
+    if isinstance(value, str):
+        return value.strip()
+    return value
 
 
 # ----------------------------------------------------------------------------- writing
@@ -728,6 +732,7 @@ def write_xdmf(
         fd, tmp = tempfile.mkstemp(prefix=out.name + ".", suffix=".tmp", dir=out.parent)
         with os.fdopen(fd, "w", encoding="utf-8") as f:
             f.write(text)
+        os.chmod(tmp, 0o644)  # mkstemp makes it private; the .xmf is as readable as the .h5
         os.replace(tmp, out)
     except OSError as e:
         raise OutputError(

@@ -215,6 +215,10 @@ PARAMS: tuple[Param, ...] = (
     _p('wall_spacing', 'real', 0.5, 'dx',
        'spacing of wall particles along a wall, in units of dx',
        'tank', lo=0.05, lo_open=True, hi=1.0),
+    _p('wall_model', 'str', 'ghost', '-',
+       "'ghost' (repulsive force plus ghost layers with hydrostatic pressure behind the walls) "
+       "or 'repulsive' (Monaghan & Kos 1999 force only, the paper's)",
+       'tank', choices=('ghost', 'repulsive')),
     _p('fill_air', 'bool', False, '-',
        'lattice sites inside the tank not covered by a block become air',
        'tank'),

@@ -1,0 +1,242 @@
+"""Analytic solutions and published data to compare sph2p results with.
+
+- :func:`hydrostatic_pressure`: two-layer (water under air) hydrostatic pressure.
+- :func:`gaussian_puff`: a 2D Gaussian of concentration translating and spreading by diffusion.
+- :func:`bubble_rise_speed`: Davies & Taylor (1950) rise speed of a 2D cap bubble.
+- :func:`dam_break_front`, :func:`residual_height`: what is measured on a dam-break frame.
+- :func:`load_reference` and friends: the CSV files of published data (dam-break fronts of
+  Koshizuka & Oka 1996 and Martin & Moyce 1952, the paper's Tables 1 and 2).
+
+Units: m, s, kg, Pa. Formulas and sources: ``../shared/reference/physics.md``.
+"""
+
+from __future__ import annotations
+
+import csv
+import io as _io
+import os
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .errors import BadFileError
+
+__all__ = [
+    "hydrostatic_pressure",
+    "gaussian_puff",
+    "bubble_rise_speed",
+    "dam_break_front",
+    "residual_height",
+    "reference_data_dir",
+    "load_reference",
+    "koshizuka_oka_front",
+    "martin_moyce_front",
+    "paper_table1",
+    "paper_table2",
+    "ReferenceData",
+]
+
+G = 9.81
+
+
+def hydrostatic_pressure(
+    y: np.ndarray,
+    h_water: float,
+    h_air: float = 0.0,
+    *,
+    rho_water: float = 1000.0,
+    rho_air: float = 1.0,
+    g: float = G,
+    p_top: float = 0.0,
+) -> np.ndarray:
+    """Hydrostatic pressure (Pa) at heights ``y`` (m) of water (0 <= y <= h_water) under air.
+
+    Air (h_water < y <= h_water + h_air): ``p_top + rho_air g (h_water + h_air - y)``.
+    Water (y <= h_water): ``p_top + rho_air g h_air + rho_water g (h_water - y)``.
+    """
+    y = np.asarray(y, dtype=np.float64)
+    top = h_water + h_air
+    air = p_top + rho_air * g * (top - y)
+    water = p_top + rho_air * g * h_air + rho_water * g * (h_water - y)
+    return np.where(y > h_water, air, water)
+
+
+def gaussian_puff(
+    x: np.ndarray,
+    y: np.ndarray,
+    t: float,
+    *,
+    c0: float = 1.0,
+    sigma0: float = 0.1,
+    x0: float = 0.0,
+    y0: float = 0.0,
+    ux: float = 0.0,
+    uy: float = 0.0,
+    diffusivity: float = 1.0e-3,
+) -> np.ndarray:
+    """Concentration of a 2D Gaussian puff advected at (ux, uy) (m/s) and diffusing (D, m^2/s).
+
+    Initially ``C = c0 exp(-r^2 / (2 sigma0^2))``; at time t (s), with s^2 = sigma0^2 + 2 D t:
+    ``C = c0 sigma0^2 / s^2 exp(-((x - x0 - ux t)^2 + (y - y0 - uy t)^2) / (2 s^2))``.
+    The integral of C is conserved (2 pi c0 sigma0^2).
+    """
+    s2 = sigma0**2 + 2.0 * diffusivity * t
+    r2 = (np.asarray(x) - x0 - ux * t) ** 2 + (np.asarray(y) - y0 - uy * t) ** 2
+    return c0 * sigma0**2 / s2 * np.exp(-r2 / (2.0 * s2))
+
+
+def bubble_rise_speed(radius: float, g: float = G, factor: float = 0.5) -> float:
+    """Rise speed (m/s) of a 2D (cylindrical) cap bubble, Davies & Taylor (1950): 0.5 sqrt(g R).
+
+    ``radius`` is the radius of curvature at the nose (m); ``factor`` 2/3 gives the spherical cap.
+    """
+    return factor * float(np.sqrt(g * radius))
+
+
+# ----------------------------------------------------------------------------- dam break
+
+
+def _water_xy(frame: Any) -> tuple[np.ndarray, np.ndarray]:
+    ph = np.asarray(frame["phase"])
+    m = ph == 1
+    return np.asarray(frame["x"])[m], np.asarray(frame["y"])[m]
+
+
+def dam_break_front(
+    frame: Any, dx: float, *, x_wall: float = 0.0, min_neighbours: int = 2, radius: float = 2.0
+) -> float:
+    """Surge-front distance (m) from the back wall at ``x_wall``: the largest x of a water particle
+    that has at least ``min_neighbours`` other water particles within ``radius * dx``.
+
+    The neighbour condition leaves out isolated droplets thrown ahead of the front.
+    """
+    x, y = _water_xy(frame)
+    if x.size == 0:
+        return float("nan")
+    order = np.argsort(x)
+    xs, ys = x[order], y[order]
+    rad = radius * dx
+    for k in range(xs.size - 1, -1, -1):
+        lo = np.searchsorted(xs, xs[k] - rad, side="left")
+        hi = np.searchsorted(xs, xs[k] + rad, side="right")
+        d2 = (xs[lo:hi] - xs[k]) ** 2 + (ys[lo:hi] - ys[k]) ** 2
+        if np.count_nonzero(d2 <= rad * rad) - 1 >= min_neighbours:
+            return float(xs[k] - x_wall)
+    return float("nan")
+
+
+def residual_height(frame: Any, dx: float, *, x_wall: float = 0.0, width: float = 2.0) -> float:
+    """Residual column height (m): the largest y of water particles with x - x_wall < width*dx."""
+    x, y = _water_xy(frame)
+    m = (x - x_wall) < width * dx
+    return float(y[m].max()) if np.any(m) else 0.0
+
+
+# ----------------------------------------------------------------------------- reference data
+
+
+class ReferenceData(Mapping):
+    """A CSV of published data: columns as float arrays (or str), plus its ``comments`` header."""
+
+    def __init__(self, path: Path, columns: dict[str, np.ndarray], comments: list[str]):
+        self.path = path
+        self.columns = columns
+        self.comments = comments
+
+    def __getitem__(self, key: str) -> np.ndarray:
+        return self.columns[key]
+
+    def __iter__(self):
+        return iter(self.columns)
+
+    def __len__(self) -> int:
+        return len(self.columns)
+
+    @property
+    def source(self) -> str:
+        """The header comments (the source of the data), one string."""
+        return " ".join(c.lstrip("# ").strip() for c in self.comments)
+
+    def __repr__(self) -> str:
+        return f"ReferenceData({self.path.name!r}, columns={list(self.columns)})"
+
+
+def _candidate_data_dirs() -> list[Path]:
+    out: list[Path] = []
+    env = os.environ.get("SPH2P_REFERENCE_DATA")
+    if env:
+        out.append(Path(env))
+    from .case import cases_dir
+
+    cd = cases_dir()
+    if cd is not None:
+        out.append(cd / "data")
+    here = Path(__file__).resolve().parent
+    out.append(here / "cases" / "data")
+    for parent in here.parents:
+        out.append(parent / "cases" / "data")
+        out.append(parent / ".." / "shared" / "reference" / "data")
+        out.append(parent / "shared" / "reference" / "data")
+    cwd = Path.cwd()
+    out += [cwd / "cases" / "data", cwd / ".." / "shared" / "reference" / "data"]
+    return out
+
+
+def reference_data_dir() -> Path:
+    """Folder of the reference CSVs: ``$SPH2P_REFERENCE_DATA``, the cases' ``data/`` folder, or
+    ``../shared/reference/data`` beside the source tree or the working directory."""
+    for d in _candidate_data_dirs():
+        if d.is_dir() and any(d.glob("*.csv")):
+            return d.resolve()
+    raise BadFileError(
+        "reference data not found: set SPH2P_REFERENCE_DATA to the folder of the CSV files"
+    )
+
+
+def load_reference(name: str) -> ReferenceData:
+    """Load ``NAME.csv`` (``.csv`` optional) from :func:`reference_data_dir`."""
+    d = reference_data_dir()
+    fname = name if name.endswith(".csv") else name + ".csv"
+    path = d / fname
+    if not path.is_file():
+        names = ", ".join(sorted(p.stem for p in d.glob("*.csv")))
+        raise BadFileError(f"reference data {name!r} not found in {d}; available: {names}")
+    text = path.read_text(encoding="utf-8", errors="replace")
+    comments = [ln for ln in text.splitlines() if ln.lstrip().startswith("#")]
+    body = "\n".join(
+        ln for ln in text.splitlines() if ln.strip() and not ln.lstrip().startswith("#")
+    )
+    rows = list(csv.reader(_io.StringIO(body)))
+    if not rows:
+        raise BadFileError(f"{path}: no data", path=str(path))
+    header, data = rows[0], rows[1:]
+    cols: dict[str, np.ndarray] = {}
+    for j, h in enumerate(header):
+        vals = [r[j].strip() if j < len(r) else "" for r in data]
+        try:
+            cols[h.strip()] = np.array([float(v) for v in vals])
+        except ValueError:
+            cols[h.strip()] = np.array(vals)
+    return ReferenceData(path, cols, comments)
+
+
+def koshizuka_oka_front() -> ReferenceData:
+    """Koshizuka & Oka (1996) surge front: columns ``T`` = t sqrt(2g/L), ``Z`` = z/L."""
+    return load_reference("dambreak_koshizuka_oka_1996_surge_front")
+
+
+def martin_moyce_front(a: str = "2.25in") -> ReferenceData:
+    """Martin & Moyce (1952), n^2 = 2 column of width a ('1.125in' or '2.25in'): ``T``, ``Z``."""
+    return load_reference(f"dambreak_martin_moyce_1952_n2eq2_a{a}_surge_front")
+
+
+def paper_table1() -> ReferenceData:
+    """The paper's Table 1: ``dx``, ``mean_error_percent`` of the still tank at t = 2 s."""
+    return load_reference("paper_table1_mean_error_vs_dx")
+
+
+def paper_table2() -> ReferenceData:
+    """The paper's Table 2: ``model`` and relative error (%) at t = 0.5, 1, 1.5, 2 s."""
+    return load_reference("paper_table2_relative_error_by_model")

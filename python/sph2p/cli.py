@@ -1,0 +1,346 @@
+"""The ``sph2p`` command line.
+
+Subcommands: ``list``, ``params CASE``, ``run CASE``, ``info OUT.h5``, ``plot OUT.h5``,
+``convert IN.sphraw OUT.h5``. Exit statuses: 0 ok, 2 bad input (case error, unusable file; one
+line on stderr, no traceback), 3 solver failure, 4 output error, 130 interrupted.
+
+Adding a subcommand from another module: give the module a function ``register(subparsers)``
+that adds its parser and sets ``func`` (``handler(args) -> int``) with ``set_defaults``, and list
+the module in :data:`PLUGIN_MODULES` (modules that are not there yet are skipped). Handlers raise
+:class:`sph2p.Sph2pError` subclasses for errors; :func:`main` turns them into exit statuses.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import json
+import os
+import sys
+from collections.abc import Callable, Sequence
+from typing import Any
+
+from . import __version__
+from .errors import CaseError, OutputError, SolverError, Sph2pError
+
+__all__ = ["main", "build_parser", "PLUGIN_MODULES", "register_command"]
+
+PLUGIN_MODULES = ("sph2p.validate", "sph2p.bench", "sph2p.stress", "sph2p.reproduce")
+"""Modules whose ``register(subparsers)`` adds more subcommands; missing ones are skipped."""
+
+_EXTRA: list[Callable[[Any], None]] = []
+
+
+def register_command(fn: Callable[[Any], None]) -> Callable[[Any], None]:
+    """Register ``fn(subparsers)`` adding a subcommand (usable as a decorator)."""
+    _EXTRA.append(fn)
+    return fn
+
+
+# ----------------------------------------------------------------------------- handlers
+
+
+def _cmd_list(args: argparse.Namespace) -> int:
+    from .case import Case, cases_dir, list_cases
+
+    names = list_cases()
+    if args.json:
+        print(json.dumps(names))
+        return 0
+    if not names:
+        print("no bundled cases found", file=sys.stderr)
+        return 0
+    width = max(len(n) for n in names)
+    for name in names:
+        descr = ""
+        try:
+            c = Case.load(name, validate=False)
+            est = c.estimate()
+            descr = f"{est['total']:>8d} particles  t_end {c['t_end']:g} s  {_first_comment(c)}"
+        except Sph2pError as e:
+            descr = f"(unreadable: {e})"
+        print(f"{name:<{width}}  {descr}".rstrip())
+    print(f"({len(names)} cases in {cases_dir()})", file=sys.stderr)
+    return 0
+
+
+def _first_comment(case: Any) -> str:
+    """The first descriptive comment line of a case file (after a '! sph2p case:' title)."""
+    try:
+        with open(case.source, encoding="utf-8", errors="replace") as f:
+            for line in f:
+                s = line.strip()
+                if not s.startswith("!"):
+                    break
+                text = s.lstrip("!").strip()
+                if text and not text.lower().startswith("sph2p case"):
+                    return text[:70]
+    except (OSError, TypeError):
+        pass
+    return ""
+
+
+def _load_case(args: argparse.Namespace):
+    from .case import Case
+
+    case = Case.load(args.case)
+    if getattr(args, "set", None):
+        case.set(*args.set)
+    return case
+
+
+def _cmd_params(args: argparse.Namespace) -> int:
+    case = _load_case(args)
+    if args.json:
+        print(case.to_json(indent=1))
+    else:
+        print(case.describe(all_blocks=args.all_blocks))
+    return 0
+
+
+def _cmd_run(args: argparse.Namespace) -> int:
+    from .driver import Simulation
+
+    case = _load_case(args)
+    output = args.output
+    if output is None and not args.no_output:
+        output = f"{case.name}.h5"
+    progress = (not args.quiet) and (not args.json) and sys.stderr.isatty()
+    if args.progress:
+        progress = True
+    with Simulation(case) as sim:
+        if not args.quiet and not args.json:
+            print(
+                f"sph2p {__version__}: case {case.name!r}, {sim.n} particles "
+                f"({sim.n_fluid} fluid), t_end = {case['t_end']:g} s"
+                + (f" -> {output}" if output else ""),
+                file=sys.stderr,
+            )
+        stats = sim.run(
+            output,
+            progress=progress,
+            threads=args.threads,
+            resume=args.resume,
+            profile=args.profile or args.json,
+        )
+    if args.json:
+        d = stats.to_dict()
+        keys = ("n_particles", "n_steps", "wall_s", "particle_steps_per_s", "t_end", "output")
+        out = {k: d[k] for k in keys}
+        out.update({k: v for k, v in d.items() if k not in keys})
+        print(json.dumps(out))
+    elif not args.quiet:
+        print(
+            f"done: {stats.n_steps} steps in {stats.wall_s:.2f} s "
+            f"({stats.particle_steps_per_s:.3g} particle-steps/s), t = {stats.t_end:g} s"
+            + (f", output {stats.output}" if stats.output else ""),
+            file=sys.stderr,
+        )
+    if args.profile and stats.profile and not args.json:
+        total = max(stats.wall_s, 1e-300)
+        print("time per part:")
+        for name, sec in stats.profile.items():
+            print(f"  {name:<16} {sec:10.3f} s  {100 * sec / total:5.1f} %")
+        print(f"  {'total (wall)':<16} {stats.wall_s:10.3f} s")
+    return 0
+
+
+def _cmd_info(args: argparse.Namespace) -> int:
+    import numpy as np
+
+    from .io import PHASE_NAMES, open_result
+
+    res = open_result(args.file)
+    info: dict[str, Any] = {
+        "file": str(res.path),
+        "format": res.format,
+        "case": res.case.get("name"),
+        "sph2p_version": res.version,
+        "n_particles": res.n_particles,
+        "frames": len(res),
+        "t_first": float(res.times[0]) if len(res) else None,
+        "t_last": float(res.times[-1]) if len(res) else None,
+        "step_last": int(res.steps[-1]) if len(res) else None,
+        "failed": res.failed,
+        "size_bytes": os.path.getsize(res.path),
+    }
+    if len(res):
+        ph = res.frame(-1).phase
+        info["particles_by_phase"] = {
+            PHASE_NAMES.get(int(k), str(k)): int(np.count_nonzero(ph == k)) for k in np.unique(ph)
+        }
+    if args.json:
+        info["params"] = res.case
+        print(json.dumps(info))
+        return 0
+    for key, val in info.items():
+        if key == "particles_by_phase":
+            val = ", ".join(f"{k} {v}" for k, v in val.items())
+        print(f"{key:<20} {val}")
+    keys = ("dx", "t_end", "dt_out", "kernel", "h_over_dx", "cfl", "c0_water", "c0_air", "h_ref")
+    shown = ", ".join(f"{k} = {res.case[k]!r}" for k in keys if k in res.case)
+    if shown:
+        print(f"{'parameters':<20} {shown}")
+    return 0
+
+
+def _cmd_plot(args: argparse.Namespace) -> int:
+    from .io import open_result
+    from .plots import FIELDS, snapshot
+
+    if args.field not in FIELDS:
+        raise CaseError(f"--field {args.field!r}: expected one of {', '.join(FIELDS)}")
+    res = open_result(args.file)
+    if not len(res):
+        raise OutputError(f"{args.file}: has no complete frame to plot", path=args.file)
+    if args.time is not None:
+        k = res.nearest(args.time)
+    else:
+        k = args.frame
+        if not -len(res) <= k < len(res):
+            raise CaseError(f"--frame {k}: {args.file} has frames 0..{len(res) - 1} (or -1 = last)")
+    out = args.output or os.path.splitext(args.file)[0] + f"_{args.field}.png"
+    snapshot(res.frame(k), field=args.field, case=res.case, path=out)
+    print(out)
+    return 0
+
+
+def _cmd_convert(args: argparse.Namespace) -> int:
+    from .io import convert
+
+    out = convert(args.input, args.output)
+    print(out)
+    return 0
+
+
+# ----------------------------------------------------------------------------- parser
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser with every subcommand (built-in and from PLUGIN_MODULES)."""
+    parser = argparse.ArgumentParser(
+        prog="sph2p",
+        description="sph2p: 2D two-phase (air-water) SPH. CASE is a bundled case name "
+        "(`sph2p list`) or the path of a case file (Fortran namelist &sph2p).",
+    )
+    parser.add_argument("--version", action="version", version=f"sph2p {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+
+    p = sub.add_parser("list", help="list the bundled cases")
+    p.add_argument("--json", action="store_true", help="print the names as a JSON list")
+    p.set_defaults(func=_cmd_list)
+
+    p = sub.add_parser("params", help="every parameter of a case: value, default, unit, meaning")
+    p.add_argument("case", metavar="CASE")
+    _add_set(p)
+    p.add_argument("--json", action="store_true", help="print the parameters as JSON")
+    p.add_argument("--all-blocks", action="store_true", help="show all 16 block slots")
+    p.set_defaults(func=_cmd_params)
+
+    p = sub.add_parser("run", help="run a case, writing HDF5 (+ XDMF for ParaView)")
+    p.add_argument("case", metavar="CASE")
+    p.add_argument("-o", "--output", metavar="OUT.h5", help="output file (default CASE_NAME.h5)")
+    p.add_argument("--no-output", action="store_true", help="write no output file")
+    _add_set(p)
+    p.add_argument("--threads", type=int, default=0, metavar="N", help="OpenMP threads (0 = all)")
+    p.add_argument("--json", action="store_true", help="print one JSON object with the run stats")
+    p.add_argument("--quiet", "-q", action="store_true", help="no progress bar or messages")
+    p.add_argument("--progress", action="store_true", help="show the progress bar even off a TTY")
+    p.add_argument(
+        "--resume", action="store_true", help="continue OUT.h5 from its last complete frame"
+    )
+    p.add_argument("--profile", action="store_true", help="print the time spent per part")
+    p.set_defaults(func=_cmd_run)
+
+    p = sub.add_parser("info", help="summary of an output file (HDF5 or raw)")
+    p.add_argument("file", metavar="OUT.h5")
+    p.add_argument("--json", action="store_true", help="print the summary as JSON")
+    p.set_defaults(func=_cmd_info)
+
+    p = sub.add_parser("plot", help="particle snapshot of one frame as a PNG")
+    p.add_argument("file", metavar="OUT.h5")
+    p.add_argument("--frame", type=int, default=-1, metavar="K", help="frame index (-1 = last)")
+    p.add_argument("--time", type=float, default=None, metavar="T", help="frame nearest T (s)")
+    p.add_argument("--field", default="phase", help="phase, p, rho, conc, speed, u, v, mass")
+    p.add_argument("-o", "--output", metavar="FIG.png", help="figure file")
+    p.set_defaults(func=_cmd_plot)
+
+    p = sub.add_parser("convert", help="convert sph2p-solver raw output to HDF5 (+ XDMF)")
+    p.add_argument("input", metavar="IN.sphraw")
+    p.add_argument("output", metavar="OUT.h5")
+    p.set_defaults(func=_cmd_convert)
+
+    for modname in PLUGIN_MODULES:
+        try:
+            mod = importlib.import_module(modname)
+        except ModuleNotFoundError as e:
+            if e.name == modname:
+                continue
+            raise
+        register = getattr(mod, "register", None)
+        if register is not None:
+            register(sub)
+    for fn in _EXTRA:
+        fn(sub)
+    return parser
+
+
+def _add_set(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--set",
+        nargs="+",
+        action="extend",
+        metavar="NAME=VALUE",
+        default=[],
+        help="override parameters, e.g. --set dx=0.01 t_end=0.5 air=true block_x1(2)=0.3",
+    )
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the ``sph2p`` console script; returns the exit status."""
+    try:
+        parser = build_parser()
+        args = parser.parse_args(argv)
+        if not getattr(args, "func", None):
+            parser.print_help(sys.stderr)
+            return 2
+        return int(args.func(args) or 0)
+    except KeyboardInterrupt:
+        print("sph2p: interrupted (a run can continue with --resume)", file=sys.stderr)
+        return 130
+    except BrokenPipeError:  # e.g. `sph2p params x | head`
+        try:
+            sys.stdout = open(os.devnull, "w")  # noqa: SIM115 - silence the flush at exit
+        except OSError:
+            pass
+        return 0
+    except SolverError as e:
+        print(f"sph2p: solver failure: {e}", file=sys.stderr)
+        return 3
+    except CaseError as e:  # includes BadFileError and MemoryLimitError
+        print(f"sph2p: error: {e}", file=sys.stderr)
+        return 2
+    except OutputError as e:
+        print(f"sph2p: output error: {e}", file=sys.stderr)
+        return 4
+    except Sph2pError as e:
+        print(f"sph2p: error: {e}", file=sys.stderr)
+        return getattr(e, "exit_status", 1)
+    except MemoryError:
+        print("sph2p: error: out of memory (more particles than memory allows; increase dx)",
+              file=sys.stderr)  # fmt: skip
+        return 2
+    except Exception as e:  # noqa: BLE001 - last resort: one line, traceback only on request
+        if os.environ.get("SPH2P_DEBUG"):
+            raise
+        line = " ".join(str(e).split())
+        print(
+            f"sph2p: internal error: {type(e).__name__}: {line} (set SPH2P_DEBUG=1 for a "
+            "traceback)",
+            file=sys.stderr,
+        )
+        return 1
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())
