@@ -9,33 +9,77 @@
 !>   eps(z) = 0.02 above the still level h_ref, |z/h_ref| + 0.02 below it, 1 deeper than h_ref
 !>   eps(u) = 0 when leaving the wall, |20 u_perp|/c0 when approaching (capped at 1)
 !> Air particles feel the same force with their own sound speed. Wall particles take no part in the
-!> SPH sums. Gather over fluid particles, OpenMP, no atomics.
+!> SPH sums. This is wall_model = 'repulsive', the paper's boundary.
+!>
+!> wall_model = 'ghost' (default) adds what the repulsive walls lack: the fluid lattice continued
+!> ceiling(2 h/dx) layers behind each wall, as ghost particles that complete the kernel support of
+!> near-wall particles in the pressure, viscosity and continuity sums. A ghost k seen by particle i
+!> takes i's density and phase, zero velocity and the hydrostatically extrapolated pressure
+!>   p_k = p_i + rho_i g (y_i - y_k)
+!> (the local form of the extrapolation of Adami, Hu & Adams 2012, JCP 231:7057), so a fluid at rest
+!> feels the exact hydrostatic gradient up to the wall and no kernel-truncation push into it. The
+!> repulsive force then acts only as a backstop against penetration: same R, P, but with the range
+!> dx/2 (the initial stand-off) instead of 2h and full strength (eps = 1), so it is zero for a fluid
+!> at rest on the lattice. Ghosts cost one extra neighbour pass over the particles near walls.
+!> Gather over fluid particles, OpenMP, no atomics.
 module sph2p_boundary
   use sph2p_kinds, only: dp, pi
   use sph2p_model, only: model_t
   use sph2p_state, only: state_t
   use sph2p_neighbours, only: row_range
+  use sph2p_kernel, only: kernel_fac
   implicit none
   private
   public :: wall_forces
 
 contains
 
-  !> Add the wall repulsion (m/s^2) to ax, ay of every fluid particle near a wall.
+  !> Add the wall forces (m/s^2) to ax, ay (and the ghost continuity term to drho) near walls.
   subroutine wall_forces(m, s)
     type(model_t), intent(in) :: m
     type(state_t), intent(inout) :: s
     integer :: i, k, dj, lo, hi, ph
     real(dp) :: xi, yi, dxk, dyk, psi, xi_t, qw, rr, pp, ez, eu, z, uperp, a, fx, fy, h2, c0
+    real(dp) :: range, r2, fac, pk, pt, vdr, mu, mk, dri, mumx, rhoi, pri, ci, ui, vi
+    logical :: ghost
 
-    if (s%nw == 0) return
-    h2 = 2.0_dp*m%h
-    !$omp parallel do schedule(static) default(none) shared(m, s, h2) &
+    if (s%nw == 0 .and. s%ng == 0) return
+    ghost = m%ghost_on
+    range = 2.0_dp*m%h
+    if (ghost) range = 0.5_dp*m%dx
+    !$omp parallel do schedule(static) default(none) shared(m, s, range, ghost) &
     !$omp private(i, k, dj, lo, hi, ph, xi, yi, dxk, dyk, psi, xi_t, qw, rr, pp, ez, eu, z, uperp, a, &
-    !$omp   fx, fy, c0)
+    !$omp   fx, fy, c0, r2, fac, pk, pt, vdr, mu, mk, dri, mumx, rhoi, pri, ci, ui, vi, h2)
     do i = 1, s%nf
       xi = s%x(i); yi = s%y(i)
       fx = 0; fy = 0
+      if (ghost) then
+        ! ghost pressure layers: pressure, artificial viscosity and continuity against a wall at rest
+        rhoi = s%rho(i); pri = s%p(i); ci = s%cs(i); ui = s%u(i); vi = s%v(i)
+        mk = rhoi*m%vol0
+        dri = 0; mumx = s%mumax(i)
+        do dj = -1, 1
+          call row_range(s%g, s%g%gstart, s%cell(i), dj, lo, hi)
+          do k = lo, hi
+            dxk = xi - s%xg(k); dyk = yi - s%yg(k)
+            r2 = dxk*dxk + dyk*dyk
+            if (r2 >= m%support2) cycle
+            fac = kernel_fac(m%kern, sqrt(r2)*m%hinv, m%akern, m%h)
+            pk = pri + rhoi*m%gravity*(yi - s%yg(k))
+            pt = (pri + pk)/(rhoi*rhoi)
+            vdr = ui*dxk + vi*dyk
+            mu = m%h*vdr/(r2 + m%eta2)
+            mumx = max(mumx, abs(mu))
+            if (vdr < 0.0_dp) pt = pt - m%alpha*ci*mu/rhoi
+            fx = fx - mk*pt*fac*dxk
+            fy = fy - mk*pt*fac*dyk
+            dri = dri + m%vol0*vdr*fac
+          end do
+        end do
+        s%drho(i) = s%drho(i) + rhoi*dri
+        s%mumax(i) = mumx
+      end if
+      h2 = range
       do dj = -1, 1
         call row_range(s%g, s%g%wstart, s%cell(i), dj, lo, hi)
         do k = lo, hi
@@ -47,6 +91,13 @@ contains
           ph = s%phase(i)
           c0 = m%c0(ph)
           qw = max(psi/h2, 1.0e-3_dp)
+          if (ghost) then
+            ! backstop only: full strength inside the initial stand-off dx/2
+            a = 0.01_dp*s%cs(i)**2/m%h
+            rr = a*(1.0_dp - qw)/sqrt(qw)*0.5_dp*(1.0_dp + cos(pi*xi_t/s%wdb(k)))
+            fx = fx + rr*s%wnx(k); fy = fy + rr*s%wny(k)
+            cycle
+          end if
           a = 0.01_dp*s%cs(i)**2/m%h
           rr = a*(1.0_dp - qw)/sqrt(qw)
           pp = 0.5_dp*(1.0_dp + cos(pi*xi_t/s%wdb(k)))

@@ -9,10 +9,11 @@ module sph2p_case
   implicit none
   private
   public :: case_t, MAXB, case_read, case_write, case_validate, &
-            IFACE_NONE, IFACE_GRENIER, IFACE_ST, IFACE_BOTH, SHAPE_NONE, SHAPE_RECT, SHAPE_CIRCLE
+            IFACE_NONE, IFACE_GRENIER, IFACE_ST, IFACE_BOTH, WALL_REPULSIVE, WALL_GHOST, SHAPE_NONE, SHAPE_RECT, SHAPE_CIRCLE
 
   integer, parameter :: MAXB = 16
   integer, parameter :: IFACE_NONE = 0, IFACE_GRENIER = 1, IFACE_ST = 2, IFACE_BOTH = 3
+  integer, parameter :: WALL_REPULSIVE = 1, WALL_GHOST = 2
   integer, parameter :: SHAPE_NONE = 0, SHAPE_RECT = 1, SHAPE_CIRCLE = 2
 
   !> Every parameter of a case, with its default. Lengths in m, times in s, densities in kg/m^3.
@@ -38,6 +39,7 @@ module sph2p_case
     real(dp) :: tank_width = 1.0_dp, tank_height = 1.0_dp
     logical :: wall_left = .true., wall_right = .true., wall_bottom = .true., wall_top = .true.
     real(dp) :: wall_spacing = 0.5_dp
+    character(len=16) :: wall_model = 'ghost'
     logical :: fill_air = .false.
     character(len=8) :: block_shape(MAXB) = ''
     integer :: block_phase(MAXB) = 1
@@ -47,6 +49,7 @@ module sph2p_case
     ! ---- derived at load time (not in the namelist) ----
     integer :: kern = KERNEL_WENDLAND
     integer :: iface = IFACE_BOTH
+    integer :: wallm = WALL_GHOST
     integer :: shape(MAXB) = SHAPE_NONE
   end type case_t
 
@@ -188,6 +191,12 @@ contains
     case default
       msg = "interface_model = '"//trim(c%interface_model)// &
             "': allowed 'none', 'grenier', 'surface_tension', 'both'"; return
+    end select
+    select case (trim(adjustl(c%wall_model)))
+    case ('repulsive'); c%wallm = WALL_REPULSIVE
+    case ('ghost'); c%wallm = WALL_GHOST
+    case default
+      msg = "wall_model = '"//trim(c%wall_model)//"': allowed 'repulsive', 'ghost'"; return
     end select
     do k = 1, MAXB
       select case (trim(adjustl(c%block_shape(k))))

@@ -10,7 +10,7 @@ module sph2p_geometry
   use sph2p_model, only: model_t, eos_density
   implicit none
   private
-  public :: site_phase, geometry_count, geometry_walls, geometry_fluid
+  public :: site_phase, geometry_count, geometry_walls, geometry_fluid, geometry_ghosts
 
 contains
 
@@ -113,6 +113,47 @@ contains
       xw(nw) = xa; yw(nw) = ya; wnx(nw) = nxa; wny(nw) = nya; db(nw) = spacing
     end subroutine add
   end subroutine geometry_walls
+
+  !> Ghost pressure particles of wall_model = 'ghost': the fluid lattice continued nl layers behind
+  !> every wall (corners included where both walls exist). Count them (ng) and, if present, fill xg, yg.
+  subroutine geometry_ghosts(c, ng, xg, yg)
+    type(case_t), intent(in) :: c
+    integer, intent(out) :: ng
+    real(dp), intent(out), optional :: xg(:), yg(:)
+    integer :: nx, ny, nl, l, i, j, ilo, ihi
+    real(dp) :: d
+    nx = nint(c%tank_width/c%dx); ny = nint(c%tank_height/c%dx)
+    nl = ceiling(2.0_dp*c%h_over_dx)
+    d = c%dx
+    ilo = 1; ihi = nx
+    if (c%wall_left) ilo = 1 - nl
+    if (c%wall_right) ihi = nx + nl
+    ng = 0
+    do l = 1, nl
+      if (c%wall_bottom) then
+        do i = ilo, ihi
+          call add((i - 0.5_dp)*d, -(l - 0.5_dp)*d)
+        end do
+      end if
+      if (c%wall_top) then
+        do i = ilo, ihi
+          call add((i - 0.5_dp)*d, c%tank_height + (l - 0.5_dp)*d)
+        end do
+      end if
+      do j = 1, ny
+        if (c%wall_left) call add(-(l - 0.5_dp)*d, (j - 0.5_dp)*d)
+        if (c%wall_right) call add(c%tank_width + (l - 0.5_dp)*d, (j - 0.5_dp)*d)
+      end do
+    end do
+  contains
+    subroutine add(xa, ya)
+      real(dp), intent(in) :: xa, ya
+      ng = ng + 1
+      if (present(xg)) then
+        xg(ng) = xa; yg(ng) = ya
+      end if
+    end subroutine add
+  end subroutine geometry_ghosts
 
   !> Fluid particles: positions, phase, hydrostatic density, mass = rho dx^2, initial concentration.
   subroutine geometry_fluid(c, m, x, y, rho, mass, conc, phase)

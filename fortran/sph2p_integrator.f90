@@ -209,14 +209,18 @@ contains
     end subroutine evaluate
 
     function time_step() result(dt_)
-      real(dp) :: dt_, fmax, cv, nu
-      integer :: i
-      fmax = 0; cv = huge(1.0_dp)
+      real(dp) :: dt_, fmax, cv, nu, a2
+      integer :: i, imax
+      fmax = 0; cv = huge(1.0_dp); imax = 1
       do i = 1, n
-        fmax = max(fmax, s%ax(i)**2 + s%ay(i)**2)
+        a2 = s%ax(i)**2 + s%ay(i)**2
+        if (a2 > fmax) then
+          fmax = a2; imax = i
+        end if
         cv = min(cv, m%h/(s%cs(i) + s%mumax(i)))
       end do
       fmax = sqrt(fmax)
+      info(13) = fmax; info(14) = s%ext(s%id(imax)); info(15) = cv
       dt_ = cv
       if (fmax > 0) dt_ = min(dt_, sqrt(m%h/fmax))
       dt_ = m%cfl*dt_

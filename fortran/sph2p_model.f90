@@ -6,7 +6,7 @@
 !> c0_water = c0_factor*sqrt(g*h_ref) (g = 9.81 if gravity is 0); c0_air = c0_air_factor*c0_water.
 module sph2p_model
   use sph2p_kinds, only: dp, pi, PHASE_WATER, PHASE_AIR
-  use sph2p_case, only: case_t, IFACE_GRENIER, IFACE_ST, IFACE_BOTH
+  use sph2p_case, only: case_t, IFACE_GRENIER, IFACE_ST, IFACE_BOTH, WALL_GHOST
   use sph2p_kernel, only: kernel_alpha, kernel_w
   implicit none
   private
@@ -22,7 +22,7 @@ module sph2p_model
     real(dp) :: width, height
     logical :: walls(4)          ! left, right, bottom, top
     integer :: shepard_every
-    logical :: two_phase, grenier_on, st_on, conc_on, laminar, xsph_on
+    logical :: two_phase, grenier_on, st_on, conc_on, laminar, xsph_on, ghost_on
   end type model_t
 
 contains
@@ -78,6 +78,7 @@ contains
     m%conc_on = c%concentration
     m%laminar = c%laminar
     m%xsph_on = c%xsph > 0.0_dp
+    m%ghost_on = c%wallm == WALL_GHOST
   end subroutine model_build
 
   !> Tait pressure (Pa) of a particle of phase ph (1 water, 2 air) at density rho (kg/m^3).

@@ -27,7 +27,8 @@ contains
     g%ncell = g%ncx*g%ncy
     if (allocated(g%cstart)) deallocate (g%cstart)
     if (allocated(g%wstart)) deallocate (g%wstart)
-    allocate (g%cstart(g%ncell + 1), g%wstart(g%ncell + 1), stat=stat)
+    if (allocated(g%gstart)) deallocate (g%gstart)
+    allocate (g%cstart(g%ncell + 1), g%wstart(g%ncell + 1), g%gstart(g%ncell + 1), stat=stat)
   end subroutine grid_setup
 
   !> Cell index of point (x, y), or 0 when it lies outside the grid.
@@ -124,42 +125,62 @@ contains
     end subroutine permute_i
   end subroutine sort_fluid
 
-  !> Sort the (fixed) wall particles by cell once per call; walls outside the grid are an error (bad).
+  !> Sort the static wall particles and ghost particles by cell once per call; bad > 0 names a wall
+  !> particle outside the grid (a ghost outside the grid is dropped silently: it lies beyond 2h).
   subroutine sort_walls(s, bad)
     type(state_t), intent(inout) :: s
     integer, intent(out) :: bad
-    integer :: k, c, n
+    integer, allocatable :: perm(:)
+    integer :: nkeep
+    bad = 0
+    call static_sort(s%g, s%xw, s%yw, s%g%wstart, perm, bad)
+    if (bad > 0) return
+    s%xw = s%xw(perm); s%yw = s%yw(perm); s%wnx = s%wnx(perm); s%wny = s%wny(perm); s%wdb = s%wdb(perm)
+    if (s%ng > 0) then
+      call static_sort(s%g, s%xg, s%yg, s%g%gstart, perm, nkeep)
+      s%xg = s%xg(perm); s%yg = s%yg(perm); s%ng = size(perm)
+    else
+      s%g%gstart = 1
+    end if
+  end subroutine sort_walls
+
+  !> Counting sort of static points by cell: st = cell starts, perm(new) = old. Points outside the grid
+  !> are left out of perm; bad is the first of them (0 if none).
+  subroutine static_sort(g, x, y, st, perm, bad)
+    type(grid_t), intent(in) :: g
+    real(dp), intent(in) :: x(:), y(:)
+    integer, intent(inout) :: st(:)
+    integer, allocatable, intent(out) :: perm(:)
+    integer, intent(out) :: bad
+    integer :: k, c, n, m
     integer, allocatable :: wc(:)
-    n = s%nw
+    n = size(x)
     bad = 0
     allocate (wc(n))
-    associate (g => s%g)
-      do k = 1, n
-        c = cell_of(g, s%xw(k), s%yw(k))
-        if (c == 0) then
-          bad = k; return
-        end if
-        wc(k) = c
-      end do
-      g%wstart = 0
-      do k = 1, n
-        g%wstart(wc(k) + 1) = g%wstart(wc(k) + 1) + 1
-      end do
-      g%wstart(1) = 1
-      do c = 2, g%ncell + 1
-        g%wstart(c) = g%wstart(c) + g%wstart(c - 1)
-      end do
-      do k = 1, n
-        c = wc(k)
-        s%perm(g%wstart(c)) = k
-        g%wstart(c) = g%wstart(c) + 1
-      end do
-      do c = g%ncell + 1, 2, -1
-        g%wstart(c) = g%wstart(c - 1)
-      end do
-      g%wstart(1) = 1
-    end associate
-    s%xw = s%xw(s%perm(1:n)); s%yw = s%yw(s%perm(1:n))
-    s%wnx = s%wnx(s%perm(1:n)); s%wny = s%wny(s%perm(1:n)); s%wdb = s%wdb(s%perm(1:n))
-  end subroutine sort_walls
+    m = 0
+    do k = 1, n
+      wc(k) = cell_of(g, x(k), y(k))
+      if (wc(k) == 0 .and. bad == 0) bad = k
+      if (wc(k) > 0) m = m + 1
+    end do
+    allocate (perm(m))
+    st = 0
+    do k = 1, n
+      if (wc(k) > 0) st(wc(k) + 1) = st(wc(k) + 1) + 1
+    end do
+    st(1) = 1
+    do c = 2, g%ncell + 1
+      st(c) = st(c) + st(c - 1)
+    end do
+    do k = 1, n
+      c = wc(k)
+      if (c == 0) cycle
+      perm(st(c)) = k
+      st(c) = st(c) + 1
+    end do
+    do c = g%ncell + 1, 2, -1
+      st(c) = st(c - 1)
+    end do
+    st(1) = 1
+  end subroutine static_sort
 end module sph2p_neighbours

@@ -41,6 +41,7 @@ logical :: wall_right
 logical :: wall_bottom
 logical :: wall_top
 real(dp) :: wall_spacing
+character(len=16) :: wall_model
 logical :: fill_air
 character(len=8) :: block_shape(MAXB)
 integer :: block_phase(MAXB)
@@ -55,6 +56,6 @@ namelist /sph2p/ name, dx, t_end, dt_out, h_over_dx, kernel, gravity, cfl, shepa
   alpha, laminar, mu_water, mu_air, rho0_water, rho0_air, gamma_water, gamma_air, c0_water, &
   c0_factor, c0_air, c0_air_factor, h_ref, interface_model, interface_eps, sigma, normal_eps, &
   concentration, diffusivity, diffusivity_air, conc_c0, conc_x0, conc_y0, conc_sigma0, conc_phase, &
-  tank_width, tank_height, wall_left, wall_right, wall_bottom, wall_top, wall_spacing, fill_air, &
-  block_shape, block_phase, block_x0, block_y0, block_x1, block_y1, block_r, rho_min_ratio, &
-  rho_max_ratio
+  tank_width, tank_height, wall_left, wall_right, wall_bottom, wall_top, wall_spacing, wall_model, &
+  fill_air, block_shape, block_phase, block_x0, block_y0, block_x1, block_y1, block_r, &
+  rho_min_ratio, rho_max_ratio

@@ -41,6 +41,7 @@ wall_right = d%wall_right
 wall_bottom = d%wall_bottom
 wall_top = d%wall_top
 wall_spacing = d%wall_spacing
+wall_model = d%wall_model
 fill_air = d%fill_air
 block_shape = d%block_shape
 block_phase = d%block_phase

@@ -41,6 +41,7 @@ c%wall_right = wall_right
 c%wall_bottom = wall_bottom
 c%wall_top = wall_top
 c%wall_spacing = wall_spacing
+c%wall_model = wall_model
 c%fill_air = fill_air
 c%block_shape = block_shape
 c%block_phase = block_phase

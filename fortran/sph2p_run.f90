@@ -5,7 +5,7 @@ module sph2p_run
   use sph2p_kinds, only: dp, i8, ERR_OK, ERR_CASE, ERR_ALLOC, MSG_LEN, PHASE_WALL, PHASE_WATER, PHASE_AIR
   use sph2p_case, only: case_t, case_read
   use sph2p_model, only: model_t, model_build, eos_pressure
-  use sph2p_geometry, only: geometry_count, geometry_walls, geometry_fluid
+  use sph2p_geometry, only: geometry_count, geometry_walls, geometry_fluid, geometry_ghosts
   use sph2p_state, only: state_t
   use sph2p_integrator, only: run_setup, run_advance, NPROF, NINFO
   implicit none
@@ -108,6 +108,10 @@ contains
     end do
     s%ext = fidx
     call geometry_walls(c, nw, s%xw, s%yw, s%wnx, s%wny, s%wdb)
+    s%ng = 0
+    if (m%ghost_on) call geometry_ghosts(c, s%ng)
+    allocate (s%xg(s%ng), s%yg(s%ng))
+    if (s%ng > 0) call geometry_ghosts(c, s%ng, s%xg, s%yg)
     call run_advance(m, s, t, nstep, t_stop, max_steps, info, prof, ierr, msg)
     do k = 1, nf
       i = fidx(s%id(k))

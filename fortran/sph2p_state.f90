@@ -14,6 +14,7 @@ module sph2p_state
     integer :: ncx = 1, ncy = 1, ncell = 1
     integer, allocatable :: cstart(:)   ! fluid: first sorted index of each cell, cstart(ncell+1) = nf+1
     integer, allocatable :: wstart(:)   ! walls: same for the wall arrays
+    integer, allocatable :: gstart(:)   ! ghost pressure particles: same
   end type grid_t
 
   type :: state_t
@@ -33,6 +34,9 @@ module sph2p_state
     logical, allocatable :: nvalid(:)
     ! walls (fixed), sorted by cell
     real(dp), allocatable :: xw(:), yw(:), wnx(:), wny(:), wdb(:)
+    ! ghost pressure layers behind the walls (wall_model = 'ghost'), sorted by cell
+    integer :: ng = 0
+    real(dp), allocatable :: xg(:), yg(:)
     ! sorting scratch
     integer, allocatable :: perm(:), iscr(:), cnt(:)
     real(dp), allocatable :: rscr(:)
