@@ -18,22 +18,22 @@ from .case import Case, list_cases
 from .errors import BadFileError, CaseError, OutputError, SolverError, Sph2pError
 
 __all__ = [
-    "__version__",
-    "Case",
-    "list_cases",
-    "run",
-    "open",
-    "convert",
-    "Simulation",
-    "RunStats",
-    "Result",
-    "errors",
-    "schema",
-    "Sph2pError",
-    "CaseError",
-    "SolverError",
-    "OutputError",
     "BadFileError",
+    "Case",
+    "CaseError",
+    "OutputError",
+    "Result",
+    "RunStats",
+    "Simulation",
+    "SolverError",
+    "Sph2pError",
+    "__version__",
+    "convert",
+    "errors",
+    "list_cases",
+    "open",
+    "run",
+    "schema",
 ]
 
 

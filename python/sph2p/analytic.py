@@ -24,18 +24,18 @@ import numpy as np
 from .errors import BadFileError
 
 __all__ = [
-    "hydrostatic_pressure",
-    "gaussian_puff",
+    "ReferenceData",
     "bubble_rise_speed",
     "dam_break_front",
-    "residual_height",
-    "reference_data_dir",
-    "load_reference",
+    "gaussian_puff",
+    "hydrostatic_pressure",
     "koshizuka_oka_front",
+    "load_reference",
     "martin_moyce_front",
     "paper_table1",
     "paper_table2",
-    "ReferenceData",
+    "reference_data_dir",
+    "residual_height",
 ]
 
 G = 9.81

@@ -22,7 +22,7 @@ from typing import Any
 from . import schema
 from .errors import CaseError
 
-__all__ = ["Case", "list_cases", "cases_dir", "case_path"]
+__all__ = ["Case", "case_path", "cases_dir", "list_cases"]
 
 CASE_SUFFIX = ".nml"
 GROUP = "sph2p"
@@ -106,7 +106,7 @@ def parse_namelist_text(
             nml = f90nml.reads(text)
     except CaseError:  # pragma: no cover
         raise
-    except Exception as exc:  # f90nml raises many kinds on malformed text
+    except Exception as exc:  # noqa: BLE001 - f90nml raises many kinds on malformed text
         detail = " ".join(str(exc).split()) or type(exc).__name__
         raise CaseError(f"{source}: not a readable Fortran namelist ({detail[:200]})") from None
     groups = list(nml.keys())
@@ -121,6 +121,8 @@ def parse_namelist_text(
     if GROUP not in nml:
         raise CaseError(f"{source}: no namelist group &{GROUP} ... / found")
     grp = nml[GROUP]
+    if not isinstance(grp, Mapping) or type(grp).__name__ == "Cogroup":
+        raise CaseError(f"{source}: the group &{GROUP} appears more than once")
     start = getattr(grp, "start_index", {}) or {}
     out: dict[str, Any] = {}
     for key, value in grp.items():

@@ -23,7 +23,7 @@ from typing import Any
 from . import __version__
 from .errors import CaseError, OutputError, SolverError, Sph2pError
 
-__all__ = ["main", "build_parser", "PLUGIN_MODULES", "register_command"]
+__all__ = ["PLUGIN_MODULES", "build_parser", "main", "register_command"]
 
 PLUGIN_MODULES = ("sph2p.validate", "sph2p.bench", "sph2p.stress", "sph2p.reproduce")
 """Modules whose ``register(subparsers)`` adds more subcommands; missing ones are skipped."""
@@ -330,7 +330,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         print("sph2p: error: out of memory (more particles than memory allows; increase dx)",
               file=sys.stderr)  # fmt: skip
         return 2
-    except Exception as e:  # noqa: BLE001 - last resort: one line, traceback only on request
+    except Exception as e:
         if os.environ.get("SPH2P_DEBUG"):
             raise
         line = " ".join(str(e).split())

@@ -11,6 +11,7 @@ progress bar can move. Frames are written at t = 0, every ``dt_out`` and at ``t_
 
 from __future__ import annotations
 
+import contextlib
 import math
 import os
 import shutil
@@ -35,13 +36,13 @@ from .errors import (
 )
 
 __all__ = [
-    "Simulation",
-    "RunStats",
-    "run",
-    "output_times",
-    "default_chunk",
     "PROFILE_PARTS",
+    "RunStats",
+    "Simulation",
     "core",
+    "default_chunk",
+    "output_times",
+    "run",
 ]
 
 FIELDS = ("x", "y", "u", "v", "rho", "p", "mass", "conc")
@@ -132,7 +133,7 @@ def output_times(t_end: float, dt_out: float) -> np.ndarray:
     Each is ``k * dt_out`` (no accumulated rounding); a multiple within 1e-9 dt_out of t_end is
     merged into t_end.
     """
-    k = int(math.floor(t_end / dt_out * (1 + 1e-12)))
+    k = math.floor(t_end / dt_out * (1 + 1e-12))
     times = [i * dt_out for i in range(k + 1) if i * dt_out < t_end - 1e-9 * dt_out]
     times.append(float(t_end))
     return np.array(times, dtype=np.float64)
@@ -429,17 +430,15 @@ class Simulation:
             shutil.rmtree(tmp, ignore_errors=True)
             self._tmpdir = None
 
-    def __enter__(self) -> Simulation:
+    def __enter__(self):
         return self
 
     def __exit__(self, *exc) -> None:
         self.close()
 
     def __del__(self) -> None:
-        try:
+        with contextlib.suppress(Exception):  # never raise from a finaliser
             self.close()
-        except Exception:  # noqa: BLE001 - never raise from a finaliser
-            pass
 
     def __repr__(self) -> str:
         n = self.__dict__.get("n", "?")

@@ -25,13 +25,13 @@ from __future__ import annotations
 import re
 
 __all__ = [
-    "Sph2pError",
-    "CaseError",
-    "MemoryLimitError",
-    "SolverError",
-    "OutputError",
     "BadFileError",
+    "CaseError",
     "CoreNotAvailableError",
+    "MemoryLimitError",
+    "OutputError",
+    "SolverError",
+    "Sph2pError",
 ]
 
 

@@ -40,14 +40,14 @@ from .errors import BadFileError, CaseError, OutputError
 
 __all__ = [
     "FLOAT_FIELDS",
+    "PHASE_NAMES",
     "Frame",
-    "Result",
     "H5Writer",
-    "open_result",
+    "Result",
     "convert",
+    "open_result",
     "write_xdmf",
     "xdmf_path",
-    "PHASE_NAMES",
 ]
 
 FLOAT_FIELDS = ("x", "y", "u", "v", "rho", "p", "mass")
@@ -351,7 +351,7 @@ class Result(Sequence):
     def close(self) -> None:
         """Nothing to release (frames are read on demand); kept for symmetry."""
 
-    def __enter__(self) -> Result:
+    def __enter__(self):
         return self
 
     def __exit__(self, *exc) -> None:
@@ -640,7 +640,7 @@ class H5Writer:
     def close(self) -> None:
         """Nothing stays open between frames; kept for symmetry."""
 
-    def __enter__(self) -> H5Writer:
+    def __enter__(self):
         return self
 
     def __exit__(self, *exc) -> None:
@@ -708,8 +708,10 @@ def write_xdmf(
         lines += [
             f'      <Grid Name="frame_{name}" GridType="Uniform">',
             f'        <Time Value="{float(t)!r}"/>',
-            f'        <Topology TopologyType="Polyvertex" NumberOfElements="{n}" '
-            'NodesPerElement="1">',
+            (
+                f'        <Topology TopologyType="Polyvertex" NumberOfElements="{n}" '
+                'NodesPerElement="1">'
+            ),
             f"          {item('/xdmf/connectivity', f'{n} 1', 'Int', 4)}",
             "        </Topology>",
             '        <Geometry GeometryType="XYZ">',
@@ -768,7 +770,9 @@ def write_raw(
         f.write(RAW_MAGIC + struct.pack("<iii", RAW_VERSION, n, len(text)) + text)
         for t, s, fr in frames:
             f.write(struct.pack("<idq", 1, float(t), int(s)))
-            for key in (*FLOAT_FIELDS, "conc"):
-                f.write(np.ascontiguousarray(fr.get(key, np.zeros(n)), dtype="<f8").tobytes())
+            f.writelines(
+                np.ascontiguousarray(fr.get(key, np.zeros(n)), dtype="<f8").tobytes()
+                for key in (*FLOAT_FIELDS, "conc")
+            )
             f.write(np.ascontiguousarray(fr["phase"], dtype="<i4").tobytes())
     return Path(path)

@@ -17,7 +17,7 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["FIELDS", "snapshot", "profile_plot", "time_series", "animate", "save"]
+__all__ = ["FIELDS", "animate", "profile_plot", "save", "snapshot", "time_series"]
 
 FIELDS = ("phase", "p", "rho", "conc", "speed", "u", "v", "mass")
 """Fields :func:`snapshot` can colour by."""

@@ -22,18 +22,18 @@ from typing import Any
 from .errors import CaseError, MemoryLimitError
 
 __all__ = [
-    "Param",
-    "PARAMS",
+    "BYTES_PER_PARTICLE",
     "BY_NAME",
     "NBLOCKS",
-    "BYTES_PER_PARTICLE",
-    "defaults",
+    "PARAMS",
+    "Param",
     "coerce",
-    "parse_value",
-    "parse_assignment",
-    "validate",
+    "defaults",
     "estimate_particles",
+    "parse_assignment",
+    "parse_value",
     "suggest",
+    "validate",
 ]
 
 NBLOCKS = 16
@@ -382,12 +382,12 @@ def _is_real(v: Any) -> bool:
 def _in_range(p: Param, v: float) -> bool:
     if p.lo is not None and (v < p.lo or (p.lo_open and v == p.lo)):
         return False
-    if p.hi is not None and (v > p.hi or (p.hi_open and v == p.hi)):
-        return False
-    return True
+    return not (p.hi is not None and (v > p.hi or (p.hi_open and v == p.hi)))
 
 
-_ASSIGN_RE = re.compile(r"^\s*([A-Za-z_][A-Za-z0-9_]*)\s*(?:\(\s*([^)]*)\s*\))?\s*=(.*)$", re.S)
+_ASSIGN_RE = re.compile(
+    r"^\s*([A-Za-z_][A-Za-z0-9_]*)\s*(?:\(\s*([^)]*)\s*\))?\s*=(.*)$", re.DOTALL
+)
 
 
 def parse_assignment(text: str) -> tuple[str, int | None, list[str]]:
@@ -488,7 +488,7 @@ def set_value(params: dict, name: str, value: Any, index: int | None = None) -> 
 
 def _lattice_n(length: float, dx: float) -> int:
     """Number of lattice sites ((i-1/2) dx, i = 1..n) whose cell lies inside [0, length]."""
-    return int(math.floor(length / dx * (1.0 + 1e-12) + 1e-9))
+    return math.floor(length / dx * (1.0 + 1e-12) + 1e-9)
 
 
 def _index_range(a: float, b: float, dx: float, n: int) -> tuple[int, int]:
@@ -547,7 +547,7 @@ def estimate_particles(params: Mapping[str, Any]) -> dict[str, int]:
         ("wall_top", params["tank_width"]),
     ):
         if params[flag]:
-            walls += int(math.floor(length / ds + 1e-9)) + 1
+            walls += math.floor(length / ds + 1e-9) + 1
     return {
         "fluid": int(fluid),
         "walls": walls,
