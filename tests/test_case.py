@@ -403,4 +403,5 @@ def test_python_accepts_only_what_fortran_accepts(tmp_path_factory, dx, x1, y1, 
         return  # Python may be stricter (it also refuses blocks that cover no lattice site)
     n, ierr, errmsg = api.count_particles(path)
     assert ierr == 0, f"Python accepted, Fortran refused: {errmsg!r} for {text}"
-    assert n > 0
+    # one block: the Python estimate follows the core's lattice and wall rules exactly
+    assert n == Case.from_string(text).estimate()["total"], text

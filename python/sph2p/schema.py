@@ -171,6 +171,10 @@ PARAMS: tuple[Param, ...] = (
     _p('interface_model', 'str', 'both', '-',
        "'none', 'grenier', 'surface_tension' or 'both' (two-phase scenes only)",
        'interface', choices=('none', 'grenier', 'surface_tension', 'both')),
+    _p('air_pressure_form', 'str', 'difference', '-',
+       "pressure gradient of air particles: 'difference' (p_j - p_i, zero-order consistent) or "
+       "'sum' (p_j + p_i, symmetric, as for water)",
+       'interface', choices=('difference', 'sum')),
     _p('interface_eps', 'real', 0.08, '-',
        'coefficient of the Grenier / Monaghan-Rafiee interface pressure term',
        'interface', lo=0.0),
@@ -487,67 +491,81 @@ def set_value(params: dict, name: str, value: Any, index: int | None = None) -> 
 
 
 def _lattice_n(length: float, dx: float) -> int:
-    """Number of lattice sites ((i-1/2) dx, i = 1..n) whose cell lies inside [0, length]."""
-    return math.floor(length / dx * (1.0 + 1e-12) + 1e-9)
+    """Lattice sites along a side: nint(length/dx), as the core counts them."""
+    return math.floor(length / dx + 0.5)
 
 
-def _index_range(a: float, b: float, dx: float, n: int) -> tuple[int, int]:
-    """1-based indices i in 1..n with a <= (i-1/2) dx <= b (ends included, 1e-9 dx slack)."""
-    lo = max(1, math.ceil(a / dx + 0.5 - 1e-9))
-    hi = min(n, math.floor(b / dx + 0.5 + 1e-9))
-    return lo, hi
+def _sites(n: int, dx: float):
+    """Site coordinates (i - 1/2) dx, i = 1..n, computed as the core does (same float64 ops)."""
+    import numpy as np
+
+    return (np.arange(1, n + 1, dtype=np.float64) - 0.5) * dx
 
 
 def _block_sites(params: dict, k: int, nx: int, ny: int) -> int:
-    """Lattice sites contained in block ``k`` (0-based), ignoring later blocks."""
+    """Lattice sites strictly inside block ``k`` (0-based), ignoring later blocks.
+
+    The same test as the core's: x0 < x < x1 and y0 < y < y1 for a rect, r^2 > distance^2 for a
+    circle, on the same float64 site coordinates, so the counts agree exactly.
+    """
     import numpy as np
 
     dx = params["dx"]
     shape = params["block_shape"][k]
     x0, y0 = params["block_x0"][k], params["block_y0"][k]
+    xs, ys = _sites(nx, dx), _sites(ny, dx)
     if shape == "rect":
         x1, y1 = params["block_x1"][k], params["block_y1"][k]
-        ilo, ihi = _index_range(x0, x1, dx, nx)
-        jlo, jhi = _index_range(y0, y1, dx, ny)
-        return max(0, ihi - ilo + 1) * max(0, jhi - jlo + 1)
+        nxin = int(np.count_nonzero((xs > x0) & (xs < x1)))
+        nyin = int(np.count_nonzero((ys > y0) & (ys < y1)))
+        return nxin * nyin
     r = params["block_r"][k]
-    jlo, jhi = _index_range(y0 - r, y0 + r, dx, ny)
-    if jhi < jlo:
-        return 0
-    yj = (np.arange(jlo, jhi + 1) - 0.5) * dx
-    half = np.sqrt(np.maximum(r * r - (yj - y0) ** 2, 0.0))
-    lo = np.maximum(1, np.ceil((x0 - half) / dx + 0.5 - 1e-9))
-    hi = np.minimum(nx, np.floor((x0 + half) / dx + 0.5 + 1e-9))
-    return int(np.maximum(hi - lo + 1, 0).sum())
+    cols = xs[(xs > x0 - r - dx) & (xs < x0 + r + dx)]
+    rows = ys[(ys > y0 - r - dx) & (ys < y0 + r + dx)]
+    dxc = (cols - x0) ** 2
+    total = 0
+    step = max(1, 4_000_000 // max(cols.size, 1))  # rows per chunk: at most ~4e6 tests at once
+    for a in range(0, rows.size, step):
+        d2 = dxc[None, :] + ((rows[a : a + step] - y0) ** 2)[:, None]
+        total += int(np.count_nonzero(d2 < r * r))
+    return total
 
 
 def estimate_particles(params: Mapping[str, Any]) -> dict[str, int]:
     """Estimate particle counts from the lattice, without the core.
 
-    Returns ``{'fluid': upper bound of fluid particles, 'walls': wall particles, 'total': sum,
-    'sites': lattice sites in the tank, 'blocks': [sites per used block]}``. The core's
-    ``count_particles`` is the authority; this is for validation and memory estimates.
+    Returns ``{'fluid': fluid particles, 'walls': wall particles, 'total': sum, 'sites': lattice
+    sites in the tank, 'blocks': [sites per used block]}``. Lattice and walls follow the core's
+    rules, so the counts are exact for non-overlapping blocks (overlaps make ``fluid`` an upper
+    bound); the core's ``count_particles`` stays the authority.
     """
     dx = params["dx"]
     nx = _lattice_n(params["tank_width"], dx)
     ny = _lattice_n(params["tank_height"], dx)
     sites = nx * ny
     per_block = []
-    if sites < 1e12:  # beyond this the memory check fails anyway; skip the row sums
-        for k, shape in enumerate(params["block_shape"]):
-            if shape:
-                per_block.append(_block_sites(params, k, nx, ny))
+    for k, shape in enumerate(params["block_shape"]):
+        if not shape:
+            continue
+        if sites <= 5e8:  # exact, as the core counts
+            per_block.append(_block_sites(params, k, nx, ny))
+        else:  # far beyond what memory allows anyway: the area is enough
+            if shape == "rect":
+                area = (params["block_x1"][k] - params["block_x0"][k]) * (
+                    params["block_y1"][k] - params["block_y0"][k]
+                )
+            else:
+                area = math.pi * params["block_r"][k] ** 2
+            per_block.append(max(0, int(area / dx**2)))
     fluid = sites if params["fill_air"] else min(sites, sum(per_block))
+    # Walls as the core lays them: nint(L / (wall_spacing dx)) intervals per side; the bottom and
+    # top walls own the corners, the side walls skip the corners they share.
     ds = params["wall_spacing"] * dx
-    walls = 0
-    for flag, length in (
-        ("wall_left", params["tank_height"]),
-        ("wall_right", params["tank_height"]),
-        ("wall_bottom", params["tank_width"]),
-        ("wall_top", params["tank_width"]),
-    ):
-        if params[flag]:
-            walls += math.floor(length / ds + 1e-9) + 1
+    nbx = max(1, math.floor(params["tank_width"] / ds + 0.5))
+    nby = max(1, math.floor(params["tank_height"] / ds + 0.5))
+    walls = (nbx + 1) * (int(params["wall_bottom"]) + int(params["wall_top"]))
+    side = nby + 1 - int(params["wall_bottom"]) - int(params["wall_top"])
+    walls += side * (int(params["wall_left"]) + int(params["wall_right"]))
     return {
         "fluid": int(fluid),
         "walls": walls,
