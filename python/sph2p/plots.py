@@ -146,7 +146,7 @@ def snapshot(
             for k in (0, 1, 2)
             if np.any(phase == k)
         ]
-        ax.legend(handles=handles, loc="upper right", fontsize="small", framealpha=0.8)
+        ax.legend(handles=handles, loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize="small")
     else:
         vals = _values(frame, field)
         ax.scatter(x[wall], y[wall], c=PHASE_COLOURS[0], s=sw, linewidths=0)
