@@ -66,11 +66,11 @@ contains
             if (r2 >= m%support2) cycle
             fac = kernel_fac(m%kern, sqrt(r2)*m%hinv, m%akern, m%h)
             pk = pri + rhoi*m%gravity*(yi - s%yg(k))
-            pt = (pri + pk)/(rhoi*rhoi)
+            pt = (m%psign(s%phase(i))*pri + pk)/(rhoi*rhoi)
             vdr = ui*dxk + vi*dyk
             mu = m%h*vdr/(r2 + m%eta2)
             mumx = max(mumx, abs(mu))
-            if (vdr < 0.0_dp) pt = pt - m%alpha*ci*mu/rhoi
+            if (vdr < 0.0_dp) pt = pt - m%alpha_pair(s%phase(i), s%phase(i))*ci*mu/rhoi
             fx = fx - mk*pt*fac*dxk
             fy = fy - mk*pt*fac*dyk
             dri = dri + m%vol0*vdr*fac

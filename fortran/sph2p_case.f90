@@ -23,7 +23,7 @@ module sph2p_case
     character(len=16) :: kernel = 'wendland'
     real(dp) :: gravity = 9.81_dp, cfl = 0.2_dp
     integer :: shepard_every = 30
-    real(dp) :: xsph = 0.0_dp, alpha = 0.05_dp
+    real(dp) :: xsph = 0.0_dp, alpha = 0.05_dp, alpha_air = 0.3_dp
     logical :: laminar = .false.
     real(dp) :: mu_water = 1.0e-3_dp, mu_air = 1.8e-5_dp
     real(dp) :: rho0_water = 1000.0_dp, rho0_air = 1.0_dp
@@ -31,6 +31,7 @@ module sph2p_case
     real(dp) :: c0_water = 0.0_dp, c0_factor = 10.0_dp, c0_air = 0.0_dp, c0_air_factor = 5.0_dp
     real(dp) :: h_ref = 0.0_dp
     character(len=16) :: interface_model = 'both'
+    character(len=16) :: air_pressure_form = 'sum'
     real(dp) :: interface_eps = 0.08_dp, sigma = 0.072_dp, normal_eps = 0.01_dp
     logical :: concentration = .false.
     real(dp) :: diffusivity = 1.0e-3_dp, diffusivity_air = -1.0_dp
@@ -137,8 +138,8 @@ contains
     if (.not. (c%xsph >= 0.0_dp .and. c%xsph <= 1.0_dp)) then
       msg = 'xsph: allowed 0 .. 1'; return
     end if
-    if (.not. (c%alpha >= 0.0_dp)) then
-      msg = 'alpha: must be >= 0'; return
+    if (.not. (c%alpha >= 0.0_dp .and. c%alpha_air >= 0.0_dp)) then
+      msg = 'alpha, alpha_air: must be >= 0'; return
     end if
     if (.not. (c%mu_water >= 0.0_dp .and. c%mu_air >= 0.0_dp)) then
       msg = 'mu_water, mu_air: must be >= 0'; return
@@ -191,6 +192,11 @@ contains
     case default
       msg = "interface_model = '"//trim(c%interface_model)// &
             "': allowed 'none', 'grenier', 'surface_tension', 'both'"; return
+    end select
+    select case (trim(adjustl(c%air_pressure_form)))
+    case ('difference', 'sum')
+    case default
+      msg = "air_pressure_form = '"//trim(c%air_pressure_form)//"': allowed 'difference', 'sum'"; return
     end select
     select case (trim(adjustl(c%wall_model)))
     case ('repulsive'); c%wallm = WALL_REPULSIVE

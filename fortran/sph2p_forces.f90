@@ -1,13 +1,22 @@
 !> sph2p_forces: the fluid-fluid pair loop of one evaluation. For each fluid particle i it gathers
 !>   continuity      drho_i/dt = rho_i sum_j V_j v_ij . grad_i W_ij        (Colagrossi & Landrini 2003:
 !>                   volume form, stable across a 1000:1 jump; equals the SPHysics form in one phase)
-!>   momentum        dv_i/dt = -sum_j m_j [ (p_i+p_j)/(rho_i rho_j) + R_ij + Pi_ij ] grad_i W_ij
-!>                   ((p_i+p_j) form of Colagrossi & Landrini / Monaghan & Rafiee 2013: the light phase's
-!>                   pressure gradient is not polluted by the heavy phase's mass)
+!>   momentum        dv_i/dt = -sum_j m_j [ (p_j + s_i p_i)/(rho_i rho_j) + R_ij + Pi_ij ] grad_i W_ij
+!>                   s_i = +1 for water: the (p_i+p_j) form of Colagrossi & Landrini / Monaghan & Rafiee
+!>                   2013 (the light phase's mass does not pollute the gradient; symmetric, conserves
+!>                   momentum). s_i = -1 for air (air_pressure_form = 'difference', default): the
+!>                   zero-order consistent difference form. Air at the ~1e4 Pa of a submerged bubble
+!>                   turns the sum form's disorder error p_i sum_j V_j grad W into accelerations of
+!>                   1e5 m/s^2 (rho_air = 1); the difference form feels only pressure differences.
+!>                   The air's momentum is 1e-3 of the water's, so the lost pairwise symmetry is
+!>                   negligible; 'sum' restores the symmetric form for both phases.
 !>   interface term  R_ij = eps |(rho0_w-rho0_a)/(rho0_w+rho0_a)| (|p_i|+|p_j|)/(rho_i rho_j), pairs of
 !>                   different phases only (Grenier et al. 2009 as corrected by Monaghan & Rafiee 2013)
 !>   art. viscosity  Pi_ij = -alpha cbar mu_ij / rhobar if v_ij.r_ij < 0, mu_ij = h v_ij.r_ij/(r^2+eta^2)
-!>                   (Monaghan 1992), all fluid pairs, cbar and rhobar arithmetic means
+!>                   (Monaghan 1992), all fluid pairs, cbar and rhobar arithmetic means; alpha for
+!>                   water-water pairs, alpha_air for pairs with an air particle: the air (1e-3 of the
+!>                   water's inertia) needs strong damping to follow the water at the interface instead of
+!>                   ringing at tens of m/s, and its viscous stress on the water is 1e-3 as large
 !>   laminar option  sum_j m_j (mu_i+mu_j) r_ij.grad W /(rho_i rho_j (r^2+eta^2)) v_ij (Morris, Fox & Zhu 1997)
 !>   XSPH option     eps_x sum_j (m_j/rhobar) v_ji W_ij, same-phase pairs only (Monaghan 1989)
 !>   CSF curvature   kappa_i = -sum_j min(N_i,N_j) V_j (nh_j - nh_i).grad W / sum_j min(N_i,N_j) V_j W_ij
@@ -35,7 +44,7 @@ contains
     integer :: i, j, dj, lo, hi, phi, kern
     real(dp) :: xi, yi, ui, vi, rhoi, pri, ci, dxij, dyij, r2, q, fac, vx, vy, vdr, rhoj, mj, volj
     real(dp) :: axi, ayi, dri, xsx, xsy, mumx, pt, mu, kn, kd, nhxi, nhyi, w, vf, mui
-    real(dp) :: h, hinv, ak, s2, eta2, alpha, epsf, kappa
+    real(dp) :: h, hinv, ak, s2, eta2, alpha, epsf, kappa, psi
     logical :: st, gren, lam, xs, nvi
 
     h = m%h; hinv = m%hinv; ak = m%akern; s2 = m%support2; eta2 = m%eta2
@@ -46,11 +55,11 @@ contains
     !$omp shared(m, s, h, hinv, ak, s2, eta2, alpha, epsf, kern, st, gren, lam, xs) &
     !$omp private(i, j, dj, lo, hi, phi, xi, yi, ui, vi, rhoi, pri, ci, dxij, dyij, r2, q, fac, vx, vy, &
     !$omp   vdr, rhoj, mj, volj, axi, ayi, dri, xsx, xsy, mumx, pt, mu, kn, kd, nhxi, nhyi, w, vf, mui, &
-    !$omp   kappa, nvi)
+    !$omp   kappa, nvi, psi)
     do i = 1, s%nf
       xi = s%x(i); yi = s%y(i); ui = s%u(i); vi = s%v(i)
       rhoi = s%rho(i); pri = s%p(i); ci = s%cs(i); phi = s%phase(i)
-      mui = m%mu(phi)
+      mui = m%mu(phi); psi = m%psign(phi)*pri
       axi = 0; ayi = 0; dri = 0; xsx = 0; xsy = 0; mumx = 0; kn = 0; kd = 0
       nvi = .false.
       if (st) then
@@ -70,10 +79,10 @@ contains
           vdr = vx*dxij + vy*dyij
           rhoj = s%rho(j); mj = s%mass(j); volj = s%vol(j)
           dri = dri + volj*vdr*fac
-          pt = (pri + s%p(j))/(rhoi*rhoj)
+          pt = (psi + s%p(j))/(rhoi*rhoj)
           mu = h*vdr/(r2 + eta2)
           mumx = max(mumx, abs(mu))
-          if (vdr < 0.0_dp) pt = pt - alpha*(ci + s%cs(j))*mu/(rhoi + rhoj)
+          if (vdr < 0.0_dp) pt = pt - m%alpha_pair(phi, s%phase(j))*(ci + s%cs(j))*mu/(rhoi + rhoj)
           if (gren) then
             if (s%phase(j) /= phi) pt = pt + epsf*(abs(pri) + abs(s%p(j)))/(rhoi*rhoj)
           end if

@@ -2,8 +2,12 @@
 !> inside the tank; a site takes the phase of the last block (rect or circle) containing it, or air
 !> when fill_air is set, or stays empty. Wall particles sit on the enabled tank sides, about
 !> wall_spacing*dx apart, with inward unit normals (corners: the normalised sum). Initial pressure
-!> is hydrostatic by the weight of the fluid above each site in its lattice column; density follows
-!> from the inverse equation of state and mass = rho*dx^2, so every particle starts with volume dx^2.
+!> is hydrostatic by the weight of the fluid above each site in its lattice column for water; in each
+!> connected air region (a bubble, the air above a free surface) it is the region's mean of that
+!> column pressure plus the air's own hydrostatic variation about the region's mean height, so a
+!> submerged bubble starts at one pressure and not with the 1e3 Pa sideways jumps of a column-wise
+!> rule that would fling its air at 50 m/s. Density follows from the inverse equation of state and
+!> mass = rho*dx^2, so every particle starts with volume dx^2.
 module sph2p_geometry
   use sph2p_kinds, only: dp, PHASE_WALL, PHASE_WATER, PHASE_AIR
   use sph2p_case, only: case_t, MAXB, SHAPE_NONE, SHAPE_RECT, SHAPE_CIRCLE
@@ -184,6 +188,7 @@ contains
         acc = acc + m%rho0(ph)*c%dx
       end do
     end do
+    call air_regions(nx, ny, phs, pcol, c%dx, m%rho0(PHASE_AIR)*c%gravity)
     k = 0
     do j = 1, ny
       ys = (j - 0.5_dp)*c%dx
@@ -204,4 +209,41 @@ contains
       end do
     end do
   end subroutine geometry_fluid
+  !> Replace the column pressure p of every connected (4-neighbour) air region by the region's mean
+  !> plus rho_a g (y_mean - y); rag = rho_air * g (Pa/m).
+  subroutine air_regions(nx, ny, phs, p, dx, rag)
+    integer, intent(in) :: nx, ny, phs(nx, ny)
+    real(dp), intent(inout) :: p(nx, ny)
+    real(dp), intent(in) :: dx, rag
+    integer, allocatable :: lab(:, :), stack(:, :), members(:, :)
+    integer :: i, j, top, nmem, k, ii, jj, d, nlab
+    integer, parameter :: di(4) = [1, -1, 0, 0], dj(4) = [0, 0, 1, -1]
+    real(dp) :: psum, ysum
+    allocate (lab(nx, ny), stack(2, nx*ny), members(2, nx*ny))
+    lab = 0; nlab = 0
+    do j = 1, ny
+      do i = 1, nx
+        if (phs(i, j) /= PHASE_AIR .or. lab(i, j) /= 0) cycle
+        nlab = nlab + 1
+        top = 1; stack(:, 1) = [i, j]; lab(i, j) = nlab; nmem = 0
+        psum = 0; ysum = 0
+        do while (top > 0)
+          ii = stack(1, top); jj = stack(2, top); top = top - 1
+          nmem = nmem + 1; members(:, nmem) = [ii, jj]
+          psum = psum + p(ii, jj); ysum = ysum + (jj - 0.5_dp)*dx
+          do d = 1, 4
+            if (ii + di(d) < 1 .or. ii + di(d) > nx .or. jj + dj(d) < 1 .or. jj + dj(d) > ny) cycle
+            if (phs(ii + di(d), jj + dj(d)) /= PHASE_AIR .or. lab(ii + di(d), jj + dj(d)) /= 0) cycle
+            lab(ii + di(d), jj + dj(d)) = nlab
+            top = top + 1; stack(:, top) = [ii + di(d), jj + dj(d)]
+          end do
+        end do
+        psum = psum/nmem; ysum = ysum/nmem
+        do k = 1, nmem
+          ii = members(1, k); jj = members(2, k)
+          p(ii, jj) = psum + rag*(ysum - (jj - 0.5_dp)*dx)
+        end do
+      end do
+    end do
+  end subroutine air_regions
 end module sph2p_geometry

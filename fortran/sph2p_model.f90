@@ -15,9 +15,11 @@ module sph2p_model
   type :: model_t
     integer :: kern
     real(dp) :: dx, h, hinv, akern, support2, eta2, w0, dxb
+    real(dp) :: alpha_pair(2, 2)  ! artificial viscosity of a pair: alpha water-water, alpha_air if air
     real(dp) :: gravity, cfl, alpha, xsph, sigma, normal_thresh, eps_iface
     real(dp) :: rho0(2), gam(2), c0(2), bcoef(2), mu(2), diff(2)
     real(dp) :: h_ref, vol0
+    real(dp) :: psign(2)         ! +1: (p_i + p_j) pressure form, -1: (p_j - p_i), per phase
     real(dp) :: rho_min_ratio, rho_max_ratio
     real(dp) :: width, height
     logical :: walls(4)          ! left, right, bottom, top
@@ -48,6 +50,8 @@ contains
     m%gravity = c%gravity
     m%cfl = c%cfl
     m%alpha = c%alpha
+    m%alpha_pair = c%alpha_air
+    m%alpha_pair(1, 1) = c%alpha
     m%xsph = c%xsph
     m%sigma = c%sigma
     m%normal_thresh = c%normal_eps/m%h
@@ -79,6 +83,8 @@ contains
     m%laminar = c%laminar
     m%xsph_on = c%xsph > 0.0_dp
     m%ghost_on = c%wallm == WALL_GHOST
+    m%psign = 1.0_dp
+    if (trim(c%air_pressure_form) == 'difference') m%psign(2) = -1.0_dp
   end subroutine model_build
 
   !> Tait pressure (Pa) of a particle of phase ph (1 water, 2 air) at density rho (kg/m^3).

@@ -10,6 +10,7 @@ real(dp) :: cfl
 integer :: shepard_every
 real(dp) :: xsph
 real(dp) :: alpha
+real(dp) :: alpha_air
 logical :: laminar
 real(dp) :: mu_water
 real(dp) :: mu_air
@@ -23,6 +24,7 @@ real(dp) :: c0_air
 real(dp) :: c0_air_factor
 real(dp) :: h_ref
 character(len=16) :: interface_model
+character(len=16) :: air_pressure_form
 real(dp) :: interface_eps
 real(dp) :: sigma
 real(dp) :: normal_eps
@@ -53,9 +55,9 @@ real(dp) :: block_r(MAXB)
 real(dp) :: rho_min_ratio
 real(dp) :: rho_max_ratio
 namelist /sph2p/ name, dx, t_end, dt_out, h_over_dx, kernel, gravity, cfl, shepard_every, xsph, &
-  alpha, laminar, mu_water, mu_air, rho0_water, rho0_air, gamma_water, gamma_air, c0_water, &
-  c0_factor, c0_air, c0_air_factor, h_ref, interface_model, interface_eps, sigma, normal_eps, &
-  concentration, diffusivity, diffusivity_air, conc_c0, conc_x0, conc_y0, conc_sigma0, conc_phase, &
-  tank_width, tank_height, wall_left, wall_right, wall_bottom, wall_top, wall_spacing, wall_model, &
-  fill_air, block_shape, block_phase, block_x0, block_y0, block_x1, block_y1, block_r, &
-  rho_min_ratio, rho_max_ratio
+  alpha, alpha_air, laminar, mu_water, mu_air, rho0_water, rho0_air, gamma_water, gamma_air, &
+  c0_water, c0_factor, c0_air, c0_air_factor, h_ref, interface_model, air_pressure_form, &
+  interface_eps, sigma, normal_eps, concentration, diffusivity, diffusivity_air, conc_c0, conc_x0, &
+  conc_y0, conc_sigma0, conc_phase, tank_width, tank_height, wall_left, wall_right, wall_bottom, &
+  wall_top, wall_spacing, wall_model, fill_air, block_shape, block_phase, block_x0, block_y0, &
+  block_x1, block_y1, block_r, rho_min_ratio, rho_max_ratio
