@@ -1,7 +1,8 @@
 project('sph2p', ['c', 'fortran'],
   version: '0.1.0',
   meson_version: '>=1.4.0',
-  default_options: ['buildtype=release', 'optimization=3', 'fortran_std=f2008', 'b_ndebug=if-release'])
+  default_options: ['buildtype=release', 'optimization=3', 'fortran_std=f2008', 'b_ndebug=if-release',
+    'b_lto=true'])
 
 py = import('python').find_installation(pure: false)
 np_dep = dependency('numpy')

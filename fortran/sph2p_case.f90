@@ -69,10 +69,8 @@ contains
 
     ierr = ERR_OK; msg = ''
     include 'sph2p_nml_from.inc'
-    open (newunit=u, file=path, status='old', action='read', iostat=ios, iomsg=iom)
-    if (ios /= 0) then
-      ierr = ERR_IO; msg = 'cannot open case file '//trim(path)//': '//trim(iom); return
-    end if
+    call open_copy(path, u, ierr, msg)
+    if (ierr /= ERR_OK) return
     read (u, nml=sph2p, iostat=ios, iomsg=iom)
     close (u)
     if (ios /= 0) then
@@ -82,6 +80,33 @@ contains
     include 'sph2p_nml_to.inc'
     call case_validate(c, ierr, msg)
   end subroutine case_read
+
+  !> Open a scratch copy of text file `path` whose every line ends with a newline (gfortran's
+  !> namelist read fails on a final '/' without one), positioned at its start.
+  subroutine open_copy(path, u, ierr, msg)
+    character(len=*), intent(in) :: path
+    integer, intent(out) :: u, ierr
+    character(len=MSG_LEN), intent(out) :: msg
+    integer :: uin, ios
+    character(len=4096) :: line
+    character(len=400) :: iom
+    ierr = ERR_OK; msg = ''
+    open (newunit=uin, file=path, status='old', action='read', iostat=ios, iomsg=iom)
+    if (ios /= 0) then
+      ierr = ERR_IO; msg = 'cannot open case file '//trim(path)//': '//trim(iom); return
+    end if
+    open (newunit=u, status='scratch', action='readwrite', iostat=ios, iomsg=iom)
+    if (ios /= 0) then
+      close (uin); ierr = ERR_IO; msg = 'cannot open a scratch file: '//trim(iom); return
+    end if
+    do
+      read (uin, '(a)', iostat=ios) line
+      if (ios /= 0) exit
+      write (u, '(a)') trim(line)
+    end do
+    close (uin)
+    rewind (u)
+  end subroutine open_copy
 
   !> Write c as a namelist &sph2p to `path` (the resolved case).
   subroutine case_write(path, c, ierr, msg)

@@ -44,23 +44,26 @@ contains
     integer :: i, j, dj, lo, hi, phi, kern
     real(dp) :: xi, yi, ui, vi, rhoi, pri, ci, dxij, dyij, r2, q, fac, vx, vy, vdr, rhoj, mj, volj
     real(dp) :: axi, ayi, dri, xsx, xsy, mumx, pt, mu, kn, kd, nhxi, nhyi, w, vf, mui
-    real(dp) :: h, hinv, ak, s2, eta2, alpha, epsf, kappa, psi
+    real(dp) :: spx, spy, svx, svy, pabs
+    real(dp) :: h, hinv, ak, s2, eta2, epsf, kappa, psi
     logical :: st, gren, lam, xs, nvi
 
     h = m%h; hinv = m%hinv; ak = m%akern; s2 = m%support2; eta2 = m%eta2
-    alpha = m%alpha; epsf = m%eps_iface; kern = m%kern
+    epsf = m%eps_iface; kern = m%kern
     st = m%st_on; gren = m%grenier_on; lam = m%laminar; xs = m%xsph_on
 
     !$omp parallel do schedule(static) default(none) &
-    !$omp shared(m, s, h, hinv, ak, s2, eta2, alpha, epsf, kern, st, gren, lam, xs) &
+    !$omp shared(m, s, h, hinv, ak, s2, eta2, epsf, kern, st, gren, lam, xs) &
     !$omp private(i, j, dj, lo, hi, phi, xi, yi, ui, vi, rhoi, pri, ci, dxij, dyij, r2, q, fac, vx, vy, &
-    !$omp   vdr, rhoj, mj, volj, axi, ayi, dri, xsx, xsy, mumx, pt, mu, kn, kd, nhxi, nhyi, w, vf, mui, &
-    !$omp   kappa, nvi, psi)
+    !$omp   vdr, rhoj, mj, volj, spx, spy, svx, svy, dri, xsx, xsy, mumx, pt, mu, kn, kd, nhxi, nhyi, w, &
+    !$omp   vf, mui, kappa, nvi, psi, pabs, axi, ayi)
     do i = 1, s%nf
       xi = s%x(i); yi = s%y(i); ui = s%u(i); vi = s%v(i)
       rhoi = s%rho(i); pri = s%p(i); ci = s%cs(i); phi = s%phase(i)
-      mui = m%mu(phi); psi = m%psign(phi)*pri
-      axi = 0; ayi = 0; dri = 0; xsx = 0; xsy = 0; mumx = 0; kn = 0; kd = 0
+      mui = m%mu(phi); psi = m%psign(phi)*pri; pabs = abs(pri)
+      ! pressure part sum_j V_j (s_i p_i + p_j [+ R]) grad W (divided by rho_i at the end) and
+      ! viscous part sum_j m_j Pi_ij grad W, kept apart so the pressure part needs no division
+      spx = 0; spy = 0; svx = 0; svy = 0; dri = 0; xsx = 0; xsy = 0; mumx = 0; kn = 0; kd = 0
       nvi = .false.
       if (st) then
         nvi = s%nvalid(i); nhxi = s%nhx(i); nhyi = s%nhy(i)
@@ -69,32 +72,36 @@ contains
       do dj = -1, 1
         call row_range(s%g, s%g%cstart, s%cell(i), dj, lo, hi)
         do j = lo, hi
-          if (j == i) cycle
           dxij = xi - s%x(j); dyij = yi - s%y(j)
           r2 = dxij*dxij + dyij*dyij
-          if (r2 >= s2) cycle
+          if (r2 >= s2 .or. j == i) cycle
           q = sqrt(r2)*hinv
           fac = kernel_fac(kern, q, ak, h)
           vx = ui - s%u(j); vy = vi - s%v(j)
           vdr = vx*dxij + vy*dyij
-          rhoj = s%rho(j); mj = s%mass(j); volj = s%vol(j)
+          volj = s%vol(j)
           dri = dri + volj*vdr*fac
-          pt = (psi + s%p(j))/(rhoi*rhoj)
+          pt = psi + s%p(j)
+          if (gren) then
+            if (s%phase(j) /= phi) pt = pt + epsf*(pabs + abs(s%p(j)))
+          end if
+          pt = volj*pt*fac
+          spx = spx + pt*dxij; spy = spy + pt*dyij
           mu = h*vdr/(r2 + eta2)
           mumx = max(mumx, abs(mu))
-          if (vdr < 0.0_dp) pt = pt - m%alpha_pair(phi, s%phase(j))*(ci + s%cs(j))*mu/(rhoi + rhoj)
-          if (gren) then
-            if (s%phase(j) /= phi) pt = pt + epsf*(abs(pri) + abs(s%p(j)))/(rhoi*rhoj)
+          if (vdr < 0.0_dp) then
+            rhoj = s%rho(j); mj = s%mass(j)
+            pt = -mj*m%alpha_pair(phi, s%phase(j))*(ci + s%cs(j))*mu/(rhoi + rhoj)*fac
+            svx = svx + pt*dxij; svy = svy + pt*dyij
           end if
-          axi = axi - mj*pt*fac*dxij
-          ayi = ayi - mj*pt*fac*dyij
           if (lam) then
+            rhoj = s%rho(j); mj = s%mass(j)
             vf = mj*(mui + m%mu(s%phase(j)))*fac*r2/(rhoi*rhoj*(r2 + eta2))
-            axi = axi + vf*vx; ayi = ayi + vf*vy
+            svx = svx - vf*vx; svy = svy - vf*vy
           end if
           if (xs) then
             if (s%phase(j) == phi) then
-              w = kernel_w(kern, q, ak)*mj*2.0_dp/(rhoi + rhoj)
+              w = kernel_w(kern, q, ak)*s%mass(j)*2.0_dp/(rhoi + s%rho(j))
               xsx = xsx - w*vx; xsy = xsy - w*vy
             end if
           end if
@@ -106,6 +113,8 @@ contains
           end if
         end do
       end do
+      axi = -spx/rhoi - svx
+      ayi = -spy/rhoi - svy
       if (nvi) then
         kappa = -kn/kd
         axi = axi + m%sigma*kappa*s%cnx(i)/rhoi

@@ -93,6 +93,9 @@ contains
       ierr = ERR_ALLOC; msg = 'cannot allocate the cell grid'; return
     end if
     call sort_walls(s, bad)
+    ! a state that arrives non-finite names its own particle (before it spreads to neighbours)
+    call guards(bad)
+    if (bad /= 0) return
     s%xn = s%x; s%yn = s%y; s%un = s%u; s%vn = s%v; s%rhon = s%rho; s%concn = s%conc
     nsteps = 0; dtmin = huge(1.0_dp); dtmax = 0; dt = 0
     do while (t < t_stop .and. nsteps < max_steps)
