@@ -64,7 +64,7 @@ contains
             dxk = xi - s%xg(k); dyk = yi - s%yg(k)
             r2 = dxk*dxk + dyk*dyk
             if (r2 >= m%support2) cycle
-            fac = kernel_fac(m%kern, sqrt(r2)*m%hinv, m%akern, m%h)
+            fac = kernel_fac(m%kern, sqrt(r2)*m%hinv, m%agrad, m%h)
             pk = pri + rhoi*m%gravity*(yi - s%yg(k))
             pt = (m%psign(s%phase(i))*pri + pk)/(rhoi*rhoi)
             vdr = ui*dxk + vi*dyk

@@ -24,6 +24,7 @@ module sph2p_case
     real(dp) :: gravity = 9.81_dp, cfl = 0.2_dp
     integer :: shepard_every = 30
     real(dp) :: xsph = 0.0_dp, alpha = 0.05_dp, alpha_air = 0.3_dp
+    logical :: grad_correction = .true.
     logical :: laminar = .false.
     real(dp) :: mu_water = 1.0e-3_dp, mu_air = 1.8e-5_dp
     real(dp) :: rho0_water = 1000.0_dp, rho0_air = 1.0_dp

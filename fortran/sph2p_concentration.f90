@@ -38,7 +38,7 @@ contains
           dxij = xi - s%x(j); dyij = yi - s%y(j)
           r2 = dxij*dxij + dyij*dyij
           if (r2 >= m%support2) cycle
-          fac = kernel_fac(m%kern, sqrt(r2)*m%hinv, m%akern, m%h)
+          fac = kernel_fac(m%kern, sqrt(r2)*m%hinv, m%agrad, m%h)
           acc = acc + (di + m%diff(s%phase(j)))*(ci - s%conc(j))*fac*r2/(r2 + m%eta2)
         end do
       end do

@@ -45,15 +45,15 @@ contains
     real(dp) :: xi, yi, ui, vi, rhoi, pri, ci, dxij, dyij, r2, q, fac, vx, vy, vdr, rhoj, mj, volj
     real(dp) :: axi, ayi, dri, xsx, xsy, mumx, pt, mu, kn, kd, nhxi, nhyi, w, vf, mui
     real(dp) :: spx, spy, svx, svy, pabs
-    real(dp) :: h, hinv, ak, s2, eta2, epsf, kappa, psi
+    real(dp) :: h, hinv, ak, ag, s2, eta2, epsf, kappa, psi
     logical :: st, gren, lam, xs, nvi
 
-    h = m%h; hinv = m%hinv; ak = m%akern; s2 = m%support2; eta2 = m%eta2
+    h = m%h; hinv = m%hinv; ak = m%akern; ag = m%agrad; s2 = m%support2; eta2 = m%eta2
     epsf = m%eps_iface; kern = m%kern
     st = m%st_on; gren = m%grenier_on; lam = m%laminar; xs = m%xsph_on
 
     !$omp parallel do schedule(static) default(none) &
-    !$omp shared(m, s, h, hinv, ak, s2, eta2, epsf, kern, st, gren, lam, xs) &
+    !$omp shared(m, s, h, hinv, ak, ag, s2, eta2, epsf, kern, st, gren, lam, xs) &
     !$omp private(i, j, dj, lo, hi, phi, xi, yi, ui, vi, rhoi, pri, ci, dxij, dyij, r2, q, fac, vx, vy, &
     !$omp   vdr, rhoj, mj, volj, spx, spy, svx, svy, dri, xsx, xsy, mumx, pt, mu, kn, kd, nhxi, nhyi, w, &
     !$omp   vf, mui, kappa, nvi, psi, pabs, axi, ayi)
@@ -76,7 +76,7 @@ contains
           r2 = dxij*dxij + dyij*dyij
           if (r2 >= s2 .or. j == i) cycle
           q = sqrt(r2)*hinv
-          fac = kernel_fac(kern, q, ak, h)
+          fac = kernel_fac(kern, q, ag, h)
           vx = ui - s%u(j); vy = vi - s%v(j)
           vdr = vx*dxij + vy*dyij
           volj = s%vol(j)

@@ -7,14 +7,15 @@
 module sph2p_model
   use sph2p_kinds, only: dp, pi, PHASE_WATER, PHASE_AIR
   use sph2p_case, only: case_t, IFACE_GRENIER, IFACE_ST, IFACE_BOTH, WALL_GHOST
-  use sph2p_kernel, only: kernel_alpha, kernel_w
+  use sph2p_kernel, only: kernel_alpha, kernel_w, kernel_fac
   implicit none
   private
   public :: model_t, model_build, eos_pressure, eos_density, eos_sound
 
   type :: model_t
     integer :: kern
-    real(dp) :: dx, h, hinv, akern, support2, eta2, w0, dxb
+    real(dp) :: dx, h, hinv, akern, agrad, support2, eta2, w0, dxb
+    real(dp) :: lattice_moment   ! -sum_j V_j x_j dW/dx on the initial lattice (1 for an exact kernel)
     real(dp) :: alpha_pair(2, 2)  ! artificial viscosity of a pair: alpha water-water, alpha_air if air
     real(dp) :: gravity, cfl, alpha, xsph, sigma, normal_thresh, eps_iface
     real(dp) :: rho0(2), gam(2), c0(2), bcoef(2), mu(2), diff(2)
@@ -45,6 +46,9 @@ contains
     m%support2 = (2.0_dp*m%h)**2
     m%eta2 = 0.01_dp*m%h*m%h
     m%w0 = kernel_w(m%kern, 0.0_dp, m%akern)
+    m%lattice_moment = lattice_moment(m%kern, c%h_over_dx)
+    m%agrad = m%akern
+    if (c%grad_correction) m%agrad = m%akern/m%lattice_moment
     m%dxb = c%wall_spacing*c%dx
     m%vol0 = c%dx*c%dx
     m%gravity = c%gravity
@@ -86,6 +90,26 @@ contains
     m%psign = 1.0_dp
     if (trim(c%air_pressure_form) == 'difference') m%psign(2) = -1.0_dp
   end subroutine model_build
+
+  !> First moment M = -sum_j V_j x_j^2 fac_j of the kernel gradient over a square lattice of spacing
+  !> 1 with h = h_over_dx (dimensionless). The SPH gradient of a linear field on the lattice is M times
+  !> the exact one: M = 0.974 for Wendland at h = 1.3 dx, so uncorrected gradients are 2.6 % short and
+  !> a hydrostatic column settles 2.6 % over-pressured at the bottom, at every dx.
+  function lattice_moment(kern, hr) result(mom)
+    integer, intent(in) :: kern
+    real(dp), intent(in) :: hr
+    real(dp) :: mom, a, r
+    integer :: i, j
+    a = kernel_alpha(kern, hr)
+    mom = 0
+    do j = -8, 8
+      do i = -8, 8
+        if (i == 0 .and. j == 0) cycle
+        r = sqrt(real(i*i + j*j, dp))
+        mom = mom - real(i*i, dp)*kernel_fac(kern, r/hr, a, hr)
+      end do
+    end do
+  end function lattice_moment
 
   !> Tait pressure (Pa) of a particle of phase ph (1 water, 2 air) at density rho (kg/m^3).
   elemental function eos_pressure(m, ph, rho) result(p)

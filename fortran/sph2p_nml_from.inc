@@ -11,6 +11,7 @@ shepard_every = d%shepard_every
 xsph = d%xsph
 alpha = d%alpha
 alpha_air = d%alpha_air
+grad_correction = d%grad_correction
 laminar = d%laminar
 mu_water = d%mu_water
 mu_air = d%mu_air

@@ -11,6 +11,7 @@ c%shepard_every = shepard_every
 c%xsph = xsph
 c%alpha = alpha
 c%alpha_air = alpha_air
+c%grad_correction = grad_correction
 c%laminar = laminar
 c%mu_water = mu_water
 c%mu_air = mu_air

@@ -38,7 +38,7 @@ contains
           dxij = xi - s%x(j); dyij = yi - s%y(j)
           r2 = dxij*dxij + dyij*dyij
           if (r2 >= m%support2) cycle
-          fac = kernel_fac(m%kern, sqrt(r2)*m%hinv, m%akern, m%h)*s%vol(j)*dc
+          fac = kernel_fac(m%kern, sqrt(r2)*m%hinv, m%agrad, m%h)*s%vol(j)*dc
           nxi = nxi + fac*dxij; nyi = nyi + fac*dyij
         end do
       end do

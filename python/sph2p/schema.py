@@ -137,6 +137,10 @@ PARAMS: tuple[Param, ...] = (
     _p('alpha_air', 'real', 0.3, '-',
        'artificial viscosity of pairs with an air particle (damps the light phase)',
        'numerics', lo=0.0),
+    _p('grad_correction', 'bool', True, '-',
+       'divide kernel gradients by their first moment on the initial lattice (0.974 for Wendland '
+       'at h = 1.3 dx), removing a 2.6 % bias of every gradient',
+       'numerics'),
     _p('laminar', 'bool', False, '-',
        'add laminar viscosity (Morris, Fox & Zhu 1997) with mu_water / mu_air',
        'numerics'),
