@@ -781,7 +781,9 @@ def accuracy_runs(
     def add(study: str, name: str, **over: Any) -> None:
         case = Case.load(name).set(**over)
         label = ", ".join(
-            f"{k} {v:g}" if isinstance(v, float) else f"{k} {v}" for k, v in over.items()
+            f"{k} {v:g}" if isinstance(v, float) else f"{k} {v}"
+            for k, v in over.items()
+            if k != "t_end"
         )
         runs.append(AccuracyRun(study, label, case, dict(over)))
 

@@ -262,6 +262,8 @@ def run_scenario(sc: Scenario, threads: int = 1) -> dict[str, Any]:
                 t_stop = min(t_end, k * sc.sample)
                 advance_to(sim, t_stop, threads, deadline=deadline, dt_min=dt_min)
                 sample()
+                if deadline is not None and time.perf_counter() > deadline and sim.t < t_end:
+                    raise Timeout(f"wall-clock budget spent at t = {sim.t:.6g} s")
             row["status"] = "stable"
         except SolverError as e:
             row.update(
