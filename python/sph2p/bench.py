@@ -54,6 +54,7 @@ __all__ = [
     "conc_error",
     "dam_break_dx",
     "front_error",
+    "hydrostatic_deviation",
     "hydrostatic_error",
     "measure_throughput",
     "register",
@@ -259,29 +260,31 @@ def still_water_geometry(phase: np.ndarray, y: np.ndarray, params: dict) -> dict
     return {"h_water": h_water, "h_air": h_air, "dx": dx}
 
 
-def hydrostatic_error(
+def hydrostatic_deviation(
     y: np.ndarray, p: np.ndarray, phase: np.ndarray, params: dict, geom: dict[str, float]
-) -> float:
-    """Mean over water particles of ``|p - p_exact| / (rho_w g H_w)`` (fraction, not %).
-
-    ``p_exact`` is the two-layer solution :func:`sph2p.analytic.hydrostatic_pressure` at the
-    particles' current heights, with the layer depths ``geom`` of :func:`still_water_geometry`.
-    """
+) -> np.ndarray:
+    """``(p - p_exact) / (rho_w g H_w)`` of each water particle (the two-layer hydrostatic
+    solution :func:`sph2p.analytic.hydrostatic_pressure` at the particles' current heights, with
+    the layer depths ``geom`` of :func:`still_water_geometry`)."""
     from .analytic import hydrostatic_pressure
 
     water = phase == 1
-    if not np.any(water):
-        return float("nan")
-    rho_w, rho_a, g = (
-        float(params["rho0_water"]),
-        float(params["rho0_air"]),
-        float(params["gravity"]),
-    )
+    rho_w, rho_a = float(params["rho0_water"]), float(params["rho0_air"])
+    g = float(params["gravity"])
     pex = hydrostatic_pressure(
         y[water], geom["h_water"], geom["h_air"], rho_water=rho_w, rho_air=rho_a, g=g
     )
     scale = rho_w * g * geom["h_water"]
-    return float(np.mean(np.abs(p[water] - pex)) / scale) if scale > 0 else float("nan")
+    return (p[water] - pex) / scale if scale > 0 else np.full(pex.shape, np.nan)
+
+
+def hydrostatic_error(
+    y: np.ndarray, p: np.ndarray, phase: np.ndarray, params: dict, geom: dict[str, float]
+) -> float:
+    """Mean over water particles of ``|p - p_exact| / (rho_w g H_w)`` (a fraction, not %); see
+    :func:`hydrostatic_deviation`."""
+    dev = hydrostatic_deviation(y, p, phase, params, geom)
+    return float(np.mean(np.abs(dev))) if dev.size else float("nan")
 
 
 def dam_break_dx(n_fluid: int, L: float = L_DAM) -> float:

@@ -26,7 +26,9 @@ Measures of a still tank (water below H_w, air above; H_w from the initial state
 - mixing: fraction of fluid particles on the wrong side, water above H_w + 2 dx or air below
   H_w - 2 dx (largest over the run);
 - pressure error: mean over water of |p - p_exact| / (rho_w g H_w) against the two-layer
-  hydrostatic solution (:func:`sph2p.analytic.hydrostatic_pressure`), over time.
+  hydrostatic solution (:func:`sph2p.analytic.hydrostatic_pressure`), over time; and the
+  pressure offset, the signed mean of (p - p_exact) / (rho_w g H_w) (a uniform drift of the
+  tank's pressure level, e.g. from a creeping density, shows there).
 
 A stable still tank is flagged ``mixed`` when more than :data:`MIXING_LIMIT` of its particles are
 on the wrong side, ``noisy water`` / ``noisy air`` when the spurious speed of that phase in the
@@ -55,7 +57,7 @@ from .bench import (
     _outdir,
     _pyplot,
     advance_to,
-    hydrostatic_error,
+    hydrostatic_deviation,
     run_pool,
     still_water_geometry,
     write_table,
@@ -142,6 +144,8 @@ class Scenario:
     max_wall: float = 0.0
     also: list[tuple[str, str]] = field(default_factory=list)
     """Other (group, value) pairs whose case is identical (run once, reported in each)."""
+    orders: list[int] = field(default_factory=list)
+    """Position of (group, value) and of each ``also`` pair in the suite (table order)."""
 
     @property
     def name(self) -> str:
@@ -189,12 +193,14 @@ def scenarios(level: str = "quick", groups: list[str] | None = None) -> list[Sce
     for model in ("none", "grenier", "surface_tension", "both"):
         still("interface_model", model, interface_model=model)
     merged: list[Scenario] = []
-    for sc in out:
+    for k, sc in enumerate(out):
         twin = next((m for m in merged if m.kind == sc.kind and m.case == sc.case), None)
         if twin is None:
+            sc.orders = [k]
             merged.append(sc)
         else:
             twin.also.append((sc.group, sc.value))
+            twin.orders.append(k)
     return merged
 
 
@@ -249,7 +255,9 @@ def run_scenario(sc: Scenario, threads: int = 1) -> dict[str, Any]:
                 wrong += np.count_nonzero(air & (sim.y < hw - 2 * d))
                 s["mixing"] = wrong / n_fluid
                 s["drift"] = float(sim.y[top].mean()) - y_top0
-                s["p_error"] = hydrostatic_error(sim.y, sim.p, sim.phase, params, geom)
+                dev = hydrostatic_deviation(sim.y, sim.p, sim.phase, params, geom)
+                s["p_error"] = float(np.mean(np.abs(dev))) if dev.size else float("nan")
+                s["p_offset"] = float(np.mean(dev)) if dev.size else float("nan")
             else:
                 s["kinetic_energy"] = sim.last_info.get("kinetic_energy", float("nan"))
             series.append(s)
@@ -312,6 +320,7 @@ def _summarise(row: dict, series: list[dict], geom: dict, g: float) -> None:
         row["drift_max_abs"] = nanmax(np.abs(drift))
         row["p_error_end"] = last.get("p_error")
         row["p_error_max"] = nanmax(col("p_error"))
+        row["p_offset_end"] = last.get("p_offset")
         ref = SPEED_LIMIT * math.sqrt(g * max(geom["h_water"], 1e-12))
         t = col("t")
         late = t >= 0.5 * t[-1]  # the second half: after the start-up transient
@@ -358,6 +367,7 @@ STRESS_COLUMNS = [
     ("drift_end", "drift (m)", ".2g"),
     ("mixing_pct", "mixing (%)", ".3g"),
     ("p_error_pct", "p error end (%)", ".3g"),
+    ("p_offset_pct", "p offset end (%)", ".3g"),
     ("dt_min", "dt min (s)", ".3g"),
     ("wall_s", "wall (s)", ".3g"),
 ]
@@ -366,6 +376,10 @@ STRESS_COLUMNS = [
 def _expand(results: list[dict], scs: list[Scenario]) -> list[dict]:
     """One table row per (group, value), a merged twin's result repeated under its own name."""
     rows = []
+    sc_order = {}
+    for sc in scs:
+        for k, key in enumerate([(sc.group, sc.value), *sc.also]):
+            sc_order[key] = sc.orders[k] if k < len(sc.orders) else 0
     for sc, r in zip(scs, results, strict=True):
         if not r:
             continue
@@ -375,11 +389,15 @@ def _expand(results: list[dict], scs: list[Scenario]) -> list[dict]:
             rr["cause"] = _cause(rr)
             if rr.get("mixing_max") is not None:
                 rr["mixing_pct"] = 100 * rr["mixing_max"]
-            if rr.get("p_error_end") is not None:
-                rr["p_error_pct"] = 100 * rr["p_error_end"]
+            if rr.get("status") == "stable":  # a failed run has no meaningful end state
+                if rr.get("p_error_end") is not None:
+                    rr["p_error_pct"] = 100 * rr["p_error_end"]
+                if rr.get("p_offset_end") is not None:
+                    rr["p_offset_pct"] = 100 * rr["p_offset_end"]
+            rr["_order"] = sc_order.get((group, value), 0)
             rows.append(rr)
     order = {g: i for i, g in enumerate(GROUPS)}
-    rows.sort(key=lambda r: order.get(r["group"], 99))
+    rows.sort(key=lambda r: (order.get(r["group"], 99), r["_order"]))
     return rows
 
 
@@ -435,8 +453,10 @@ def _plot_still(r: dict, path: Path) -> None:
     plt = _pyplot()
     t = np.array([s["t"] for s in series])
     fig, axes = plt.subplots(2, 2, figsize=(10, 6), sharex=True)
-    axes[0, 0].plot(t, [100 * s["p_error"] for s in series])
-    axes[0, 0].set_ylabel("pressure error (%)")
+    axes[0, 0].plot(t, [100 * s["p_error"] for s in series], label="mean |p - p_exact|")
+    axes[0, 0].plot(t, [100 * s["p_offset"] for s in series], label="mean (p - p_exact)")
+    axes[0, 0].set_ylabel("pressure error / (rho_w g H_w) (%)")
+    axes[0, 0].legend()
     axes[0, 1].semilogy(t, [s["v_water"] for s in series], label="water")
     axes[0, 1].semilogy(t, [s["v_air"] for s in series], label="air")
     axes[0, 1].set_ylabel("max speed (m/s)")
