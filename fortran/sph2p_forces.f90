@@ -22,6 +22,14 @@
 !>   CSF curvature   kappa_i = -sum_j min(N_i,N_j) V_j (nh_j - nh_i).grad W / sum_j min(N_i,N_j) V_j W_ij
 !>                   and a_i = sigma kappa_i n_i / rho_i (Morris 2000, with his renormalisation), using the
 !>                   normals of sph2p_surface from the same evaluation.
+!>   concentration   dC_i/dt = sum_j V0_j (D_i + D_j)(C_i - C_j) r_ij.grad_i W_ij / (r_ij^2 + eta^2)
+!>                   (Cleary & Monaghan 1999 / Aristodemo et al. 2010 Laplacian, eta^2 = 0.01 h^2) in
+!>                   the volume-weighted form that stays stable across a 1000:1 interface (paper.md
+!>                   2.8: the density ratios swapped for volumes, so neither density weights the flux).
+!>                   V0 = dx^2 is the nominal volume, equal in both phases: the pair terms are exactly
+!>                   antisymmetric, sum_i V0 C_i is conserved to round-off, and with positive weights
+!>                   under dt <= 0.125 h^2/D C keeps within its initial bounds. Gathered here when
+!>                   the case carries C, so it costs no neighbour pass of its own (profile: 'forces').
 !> Form: gather (each i writes only its own rates), OpenMP over i, no atomics; results independent of
 !> the thread count. The physics switches are loop-invariant logicals: a disabled term is a
 !> perfectly predicted branch and does no arithmetic (single-phase scenes skip R_ij, CSF and XSPH).
@@ -46,17 +54,18 @@ contains
     real(dp) :: axi, ayi, dri, xsx, xsy, mumx, pt, mu, kn, kd, nhxi, nhyi, w, vf, mui
     real(dp) :: spx, spy, svx, svy, pabs
     real(dp) :: h, hinv, ak, ag, s2, eta2, epsf, kappa, psi
-    logical :: st, gren, lam, xs, nvi
+    logical :: st, gren, lam, xs, nvi, cc
+    real(dp) :: dci, conci, diffi
 
     h = m%h; hinv = m%hinv; ak = m%akern; ag = m%agrad; s2 = m%support2; eta2 = m%eta2
     epsf = m%eps_iface; kern = m%kern
-    st = m%st_on; gren = m%grenier_on; lam = m%laminar; xs = m%xsph_on
+    st = m%st_on; gren = m%grenier_on; lam = m%laminar; xs = m%xsph_on; cc = m%conc_on
 
     !$omp parallel do schedule(static) default(none) &
-    !$omp shared(m, s, h, hinv, ak, ag, s2, eta2, epsf, kern, st, gren, lam, xs) &
+    !$omp shared(m, s, h, hinv, ak, ag, s2, eta2, epsf, kern, st, gren, lam, xs, cc) &
     !$omp private(i, j, dj, lo, hi, phi, xi, yi, ui, vi, rhoi, pri, ci, dxij, dyij, r2, q, fac, vx, vy, &
     !$omp   vdr, rhoj, mj, volj, spx, spy, svx, svy, dri, xsx, xsy, mumx, pt, mu, kn, kd, nhxi, nhyi, w, &
-    !$omp   vf, mui, kappa, nvi, psi, pabs, axi, ayi)
+    !$omp   vf, mui, kappa, nvi, psi, pabs, axi, ayi, dci, conci, diffi)
     do i = 1, s%nf
       xi = s%x(i); yi = s%y(i); ui = s%u(i); vi = s%v(i)
       rhoi = s%rho(i); pri = s%p(i); ci = s%cs(i); phi = s%phase(i)
@@ -64,6 +73,7 @@ contains
       ! pressure part sum_j V_j (s_i p_i + p_j [+ R]) grad W (divided by rho_i at the end) and
       ! viscous part sum_j m_j Pi_ij grad W, kept apart so the pressure part needs no division
       spx = 0; spy = 0; svx = 0; svy = 0; dri = 0; xsx = 0; xsy = 0; mumx = 0; kn = 0; kd = 0
+      dci = 0; conci = s%conc(i); diffi = m%diff(phi)
       nvi = .false.
       if (st) then
         nvi = s%nvalid(i); nhxi = s%nhx(i); nhyi = s%nhy(i)
@@ -105,6 +115,7 @@ contains
               xsx = xsx - w*vx; xsy = xsy - w*vy
             end if
           end if
+          if (cc) dci = dci + (diffi + m%diff(s%phase(j)))*(conci - s%conc(j))*fac*r2/(r2 + eta2)
           if (nvi) then
             if (s%nvalid(j)) then
               kn = kn + volj*fac*((s%nhx(j) - nhxi)*dxij + (s%nhy(j) - nhyi)*dyij)
@@ -121,6 +132,7 @@ contains
         ayi = ayi + m%sigma*kappa*s%cny(i)/rhoi
       end if
       s%ax(i) = axi; s%ay(i) = ayi; s%drho(i) = rhoi*dri; s%mumax(i) = mumx
+      if (cc) s%dconc(i) = m%vol0*dci
       if (xs) then
         s%xv(i) = m%xsph*xsx; s%yv(i) = m%xsph*xsy
       end if

@@ -19,7 +19,6 @@ module sph2p_integrator
   use sph2p_forces, only: fluid_forces
   use sph2p_surface, only: interface_normals
   use sph2p_boundary, only: wall_forces
-  use sph2p_concentration, only: conc_rates
   use sph2p_filter, only: shepard_filter
   implicit none
   private
@@ -204,11 +203,6 @@ contains
       call wall_forces(m, s)
       s%ay(1:n) = s%ay(1:n) - m%gravity
       prof(P_WALL) = prof(P_WALL) + (wtime() - t0)
-      if (m%conc_on) then
-        t0 = wtime()
-        call conc_rates(m, s)
-        prof(P_CONC) = prof(P_CONC) + (wtime() - t0)
-      end if
     end subroutine evaluate
 
     function time_step() result(dt_)
