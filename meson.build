@@ -25,7 +25,6 @@ core_src = files(
   'fortran/sph2p_forces.f90',
   'fortran/sph2p_surface.f90',
   'fortran/sph2p_boundary.f90',
-  'fortran/sph2p_concentration.f90',
   'fortran/sph2p_filter.f90',
   'fortran/sph2p_integrator.f90',
   'fortran/sph2p_run.f90',
