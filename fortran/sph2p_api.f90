@@ -60,7 +60,7 @@ contains
   !> Advance from t_in (step nstep_in) to t_stop or max_steps steps, nthreads OpenMP threads (0 = default).
   subroutine advance(casefile, n, x, y, u, v, rho, p, mass, conc, phase, t_in, nstep_in, t_stop, &
                      max_steps, nthreads, t_out, nstep_out, info, prof, ierr, errmsg)
-    !$ use omp_lib, only: omp_set_num_threads
+!$  use omp_lib, only: omp_set_num_threads
     character(len=*), intent(in) :: casefile
     integer(c_int), intent(in) :: n
     real(c_double), intent(inout) :: x(n), y(n), u(n), v(n), rho(n), p(n), mass(n), conc(n)
@@ -79,7 +79,7 @@ contains
     real(dp) :: t, inf(NINFO), pr(NPROF)
     character(len=MSG_LEN) :: msg
     if (nthreads > 0) then
-      !$ call omp_set_num_threads(nthreads)
+!$    call omp_set_num_threads(nthreads)
     end if
     t = t_in; ns = nstep_in
     info = 0; prof = 0
@@ -143,7 +143,7 @@ contains
     call model_build(c, 1.0_dp, .true., m)
     m%sigma = 1.0_dp; m%st_on = .true.; m%grenier_on = .false.; m%laminar = .false.; m%xsph_on = .false.
     call run_setup(m, s, n, 0, ie, msg)
-    s%x = x; s%y = y; s%u = 0; s%v = 0; s%conc = 0; s%id = [(k, k = 1, n)]
+    s%x = x; s%y = y; s%u = 0; s%v = 0; s%conc = 0; s%id = [(k, k=1, n)]
     s%phase = PHASE_WATER
     if (present(colour)) then
       where (colour < 0.5_dp) s%phase = PHASE_AIR

@@ -9,7 +9,8 @@ module sph2p_case
   implicit none
   private
   public :: case_t, MAXB, case_read, case_write, case_validate, &
-            IFACE_NONE, IFACE_GRENIER, IFACE_ST, IFACE_BOTH, WALL_REPULSIVE, WALL_GHOST, SHAPE_NONE, SHAPE_RECT, SHAPE_CIRCLE
+            IFACE_NONE, IFACE_GRENIER, IFACE_ST, IFACE_BOTH, WALL_REPULSIVE, WALL_GHOST, &
+            SHAPE_NONE, SHAPE_RECT, SHAPE_CIRCLE
 
   integer, parameter :: MAXB = 16
   integer, parameter :: IFACE_NONE = 0, IFACE_GRENIER = 1, IFACE_ST = 2, IFACE_BOTH = 3
@@ -240,7 +241,8 @@ contains
           "': allowed 'rect', 'circle' or '' (unused)"; return
       end select
       if (c%block_phase(k) /= PHASE_WATER .and. c%block_phase(k) /= PHASE_AIR) then
-        write (msg, '(a,i0,a,i0,a)') 'block_phase(', k, ') = ', c%block_phase(k), ': allowed 1 (water), 2 (air)'
+        write (msg, '(a,i0,a,i0,a)') 'block_phase(', k, ') = ', c%block_phase(k), &
+          ': allowed 1 (water), 2 (air)'
         return
       end if
       if (c%shape(k) == SHAPE_RECT) then

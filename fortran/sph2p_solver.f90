@@ -4,7 +4,7 @@
 !> and the resolved case beside it (OUT.sphraw.nml). Exit status: 0 ok, 2 bad case or arguments,
 !> 3 solver failure (the last good state is written first), 4 I/O error.
 program sph2p_solver
-  !$ use omp_lib, only: omp_set_num_threads
+!$ use omp_lib, only: omp_set_num_threads
   use, intrinsic :: iso_fortran_env, only: int32, int64, error_unit, output_unit
   use sph2p_kinds, only: dp, i8, ERR_OK, ERR_SOLVER, ERR_IO, MSG_LEN, PHASE_WALL
   use sph2p_case, only: case_t, case_write
@@ -49,7 +49,7 @@ program sph2p_solver
   if (casefile == '') call fail(2, 'usage: sph2p-solver CASE_FILE [-o OUT.sphraw] [--threads N] [--quiet]')
   if (outfile == '') outfile = 'out.sphraw'
   if (nthreads > 0) then
-    !$ call omp_set_num_threads(nthreads)
+!$  call omp_set_num_threads(nthreads)
   end if
 
   call load_case(casefile, c, m, nf, nw, ierr, msg)

@@ -59,7 +59,7 @@ contains
               s%nhx(nf), s%nhy(nf), s%nvalid(nf), s%xw(nw), s%yw(nw), s%wnx(nw), s%wny(nw), &
               s%wdb(nw), s%perm(max(nf, nw)), s%iscr(max(nf, nw)), s%rscr(max(nf, nw)), stat=stat)
     if (stat /= 0) return
-    s%ext = [(k, k = 1, nf)]
+    s%ext = [(k, k=1, nf)]
     s%dconc = 0.0_dp; s%xv = 0.0_dp; s%yv = 0.0_dp
     s%cnx = 0.0_dp; s%cny = 0.0_dp; s%nhx = 0.0_dp; s%nhy = 0.0_dp; s%nvalid = .false.
   end subroutine state_alloc

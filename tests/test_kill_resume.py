@@ -31,11 +31,12 @@ def test_sigkill_then_resume_equals_uninterrupted(tmp_path):
     deadline = time.time() + 300
     while time.time() < deadline:  # wait for a few complete frames, then kill without warning
         time.sleep(0.2)
-        try:
-            if len(sph2p.open(cut)) >= 4:
-                break
-        except Exception:  # the file may not exist or be mid-write yet
-            continue
+        if cut.exists():
+            try:
+                if len(sph2p.open(cut)) >= 4:
+                    break
+            except sph2p.Sph2pError:  # the first frame may be mid-write
+                pass
     os.kill(proc.pid, signal.SIGKILL)
     proc.wait(timeout=30)
     killed = sph2p.open(cut)  # readable up to its last complete frame

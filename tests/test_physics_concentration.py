@@ -36,7 +36,7 @@ def diffusion_error(dx, t=0.125, d=0.01, s0=0.05):
 
 def test_pure_diffusion_matches_heat_kernel_and_converges():
     e1, drift1, c1 = diffusion_error(0.02)
-    e2, drift2, c2 = diffusion_error(0.01)
+    e2, drift2, _ = diffusion_error(0.01)
     # the Gaussian's variance doubles; measured L2 errors ~1e-2 (dx 0.02) falling with dx
     assert e1 < 0.05 and e2 < e1 / 1.5, (e1, e2)
     # sum V0 C conserved to round-off (antisymmetric pair terms, equal nominal volumes)

@@ -17,7 +17,7 @@ from sph2p import analytic
 
 
 def disc_lattice(dx, radius, box=0.8):
-    n = int(round(box / dx))
+    n = round(box / dx)
     i, j = np.meshgrid(np.arange(n), np.arange(n), indexing="ij")
     x, y = ((i + 0.5) * dx).ravel(), ((j + 0.5) * dx).ravel()
     r = np.hypot(x - box / 2, y - box / 2)
