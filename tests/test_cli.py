@@ -128,6 +128,10 @@ def test_info_and_plot(h5file, tmp_path):
     r = cli("plot", str(h5file), "--frame", "0", "--field", "p", "-o", str(png))
     assert r.returncode == 0, r.stderr
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    gif = tmp_path / "run.gif"
+    r = cli("plot", str(h5file), "--field", "phase", "-o", str(gif))
+    assert r.returncode == 0, r.stderr
+    assert gif.read_bytes()[:6] in (b"GIF89a", b"GIF87a")  # an animation of the frames
     assert_clean_error(cli("plot", str(h5file), "--frame", "5", "-o", str(png)), 2, "--frame")
     assert_clean_error(cli("plot", str(h5file), "--field", "temp", "-o", str(png)), 2, "temp")
 

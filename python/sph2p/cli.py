@@ -200,7 +200,12 @@ def _cmd_plot(args: argparse.Namespace) -> int:
         if not -len(res) <= k < len(res):
             raise CaseError(f"--frame {k}: {args.file} has frames 0..{len(res) - 1} (or -1 = last)")
     out = args.output or os.path.splitext(args.file)[0] + f"_{args.field}.png"
-    snapshot(res.frame(k), field=args.field, case=res.case, path=out)
+    if out.lower().endswith(".gif"):
+        from .plots import animate
+
+        animate(res, out, field=args.field, case=res.case)  # every frame, fixed colour range
+    else:
+        snapshot(res.frame(k), field=args.field, case=res.case, path=out)
     print(out)
     return 0
 
@@ -262,7 +267,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--frame", type=int, default=-1, metavar="K", help="frame index (-1 = last)")
     p.add_argument("--time", type=float, default=None, metavar="T", help="frame nearest T (s)")
     p.add_argument("--field", default="phase", help="phase, p, rho, conc, speed, u, v, mass")
-    p.add_argument("-o", "--output", metavar="FIG.png", help="figure file")
+    p.add_argument("-o", "--output", metavar="FIG.png", help="figure file (.png); a .gif animates every frame")
     p.set_defaults(func=_cmd_plot)
 
     p = sub.add_parser("convert", help="convert sph2p-solver raw output to HDF5 (+ XDMF)")
