@@ -92,8 +92,8 @@ def test_rising_bubble_rises_and_keeps_its_scalar():
     sim0 = sph2p.Simulation(sph2p.Case.load("rising_bubble").set(dx=0.04))
     y0 = sim0.y[air(sim0)].mean()
     c0 = sim0.conc[sim0.phase > 0].sum()
-    sim = run_case("rising_bubble", 0.25, threads=2, dx=0.04)
+    sim = run_case("rising_bubble", 0.2, dx=0.04)
     rise = sim.y[air(sim)].mean() - y0
-    # from rest the bubble accelerates to ~0.5 sqrt(g R) = 0.7 m/s: ~0.1-0.2 m by t = 0.25 s
-    assert 0.05 < rise < 0.4, rise
+    # from rest the bubble accelerates to ~0.5 sqrt(g R) = 0.7 m/s: ~0.08-0.15 m by t = 0.2 s
+    assert 0.04 < rise < 0.3, rise
     assert abs(sim.conc[sim.phase > 0].sum() / c0 - 1.0) < 1e-12

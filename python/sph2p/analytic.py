@@ -179,7 +179,10 @@ def _candidate_data_dirs() -> list[Path]:
         out.append(parent / "cases" / "data")
         out.append(parent / ".." / "shared" / "reference" / "data")
         out.append(parent / "shared" / "reference" / "data")
-    cwd = Path.cwd()
+    try:
+        cwd = Path.cwd()
+    except FileNotFoundError:  # the working directory was removed under us
+        return out
     out += [cwd / "cases" / "data", cwd / ".." / "shared" / "reference" / "data"]
     return out
 
