@@ -75,3 +75,16 @@ def test_dam_break_front_against_koshizuka_oka():
     assert np.all(rel < 0.20), rel
     print(np.round(rel, 3))
     assert Zs[-1] > 3.0  # the front did travel (experiment: 3.6 at T = 3.1)
+
+
+def test_paper_repulsive_walls_hold_the_water():
+    """wall_model = 'repulsive' (the paper's Monaghan-Kos/Rogers walls alone) keeps the water in
+    the tank; its hydrostatic error is several times the ghost walls' (README, method choices)."""
+    sim = run_case("hydrostatic", 0.5, dx=0.04, wall_model="repulsive")
+    w = water(sim)
+    assert sim.x[w].min() > -0.02 and sim.x[w].max() < 1.02 and sim.y[w].min() > -0.02
+    pe = analytic.hydrostatic_pressure(sim.y[w], 0.5, rho_water=1000.0, g=9.81)
+    err = np.mean(np.abs(sim.p[w] - pe)) / (1000.0 * 9.81 * 0.5)
+    # measured 5-25 % (the stand-off of about a particle spacing raises the surface and the first
+    # layer rings); the bound only says the column stands and is not flung about
+    assert err < 0.35, err
