@@ -793,7 +793,7 @@ def accuracy_runs(
     if "still_water" in want:
         dxs = dx_list.get("still_water") or ((0.05, 0.04, 0.03, 0.02) if quick else
                                              (0.04, 0.03, 0.02, 0.01))  # fmt: skip
-        vary_at = dxs if not quick else [d for d in dxs if d >= 0.03]
+        vary_at = dxs if not quick else dxs[:1]  # quick: the speed settings at the coarsest
         for dx in dxs:
             add("still_water", "still_water", dx=dx, t_end=2.0, c0_air_factor=5.0, cfl=0.2)
             if dx not in vary_at:
@@ -809,7 +809,7 @@ def accuracy_runs(
         for dx in dxs:
             add("dam_break", "dam_break", dx=dx)
     if "rising_bubble" in want:
-        dxs = dx_list.get("rising_bubble") or ((0.06, 0.05, 0.04) if quick else (0.04, 0.03, 0.02))
+        dxs = dx_list.get("rising_bubble") or ((0.06, 0.05) if quick else (0.05, 0.04, 0.03, 0.02))
         for dx in dxs:
             add("rising_bubble", "rising_bubble", dx=dx)
     return runs

@@ -368,6 +368,7 @@ STRESS_COLUMNS = [
     ("mixing_pct", "mixing (%)", ".3g"),
     ("p_error_pct", "p error end (%)", ".3g"),
     ("p_offset_pct", "p offset end (%)", ".3g"),
+    ("density_error_max", "max abs(rho/rho0 - 1)", ".2g"),
     ("dt_min", "dt min (s)", ".3g"),
     ("wall_s", "wall (s)", ".3g"),
 ]
