@@ -441,7 +441,7 @@ def run_throughput(
                     log(
                         f"  {tc.label:<14} threads {th}  run {rep + 1}/{repeat}: "
                         f"{r['ps_per_s']:.3g} particle-steps/s ({r['steps']} steps, "
-                        f"{r['wall_s']:.2f} s)"
+                        f"{r['wall_s']:.2f} s; load average {_load1():.2f})"
                     )
     rows = []
     profiles: dict[str, dict[int, list[float]]] = {}
@@ -647,14 +647,19 @@ def _pysph_compare(threads: int, log: Callable[[str], None] = print) -> dict | N
         return None
 
 
+def _load1() -> float:
+    """The 1-minute load average (nan where the system has none)."""
+    try:
+        return os.getloadavg()[0]
+    except OSError:
+        return float("nan")
+
+
 def _load_warning() -> str | None:
     """A warning when other processes keep the cores busy (timings, and above all the parallel
     speed-up, then measure the machine's load rather than sph2p)."""
-    try:
-        load1 = os.getloadavg()[0]
-    except OSError:
-        return None
-    if load1 < 0.5:
+    load1 = _load1()
+    if not load1 >= 0.5:
         return None
     msg = (
         f"warning: load average {load1:.2f} on {os.cpu_count()} cores before the benchmark; "
