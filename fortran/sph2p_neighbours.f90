@@ -65,7 +65,7 @@ contains
   subroutine sort_fluid(s, bad)
     type(state_t), intent(inout) :: s
     integer, intent(out) :: bad
-    integer :: k, c, n, idk
+    integer :: k, c, n
     n = s%nf
     bad = 0
     associate (g => s%g)
@@ -76,30 +76,12 @@ contains
         end if
         s%cell(k) = c
       end do
-      ! iscr(id) = current position of particle id (ids are a permutation of 1..n)
+      ! iscr(id) = current position of particle id (ids are a permutation of 1..n): placing the
+      ! particles in id order makes the order inside each cell the id order
       do k = 1, n
         s%iscr(s%id(k)) = k
       end do
-      g%cstart = 0
-      do k = 1, n
-        g%cstart(s%cell(k) + 1) = g%cstart(s%cell(k) + 1) + 1
-      end do
-      g%cstart(1) = 1
-      do c = 2, g%ncell + 1
-        g%cstart(c) = g%cstart(c) + g%cstart(c - 1)
-      end do
-      ! stable placement in id order: perm(new) = old
-      do idk = 1, n
-        k = s%iscr(idk)
-        c = s%cell(k)
-        s%perm(g%cstart(c)) = k
-        g%cstart(c) = g%cstart(c) + 1
-      end do
-      ! restore starts
-      do c = g%ncell + 1, 2, -1
-        g%cstart(c) = g%cstart(c - 1)
-      end do
-      g%cstart(1) = 1
+      call counting_sort(g%ncell, s%cell(1:n), s%iscr(1:n), g%cstart, s%perm(1:n))
     end associate
     call permute_r(s%x); call permute_r(s%y); call permute_r(s%u); call permute_r(s%v)
     call permute_r(s%rho); call permute_r(s%mass); call permute_r(s%conc)
@@ -152,7 +134,7 @@ contains
     integer, intent(inout) :: st(:)
     integer, allocatable, intent(out) :: perm(:)
     integer, intent(out) :: bad
-    integer :: k, c, n, m
+    integer :: k, n, m
     integer, allocatable :: wc(:)
     n = size(x)
     bad = 0
@@ -164,23 +146,30 @@ contains
       if (wc(k) > 0) m = m + 1
     end do
     allocate (perm(m))
+    call counting_sort(g%ncell, wc, pack([(k, k=1, n)], wc > 0), st, perm)
+  end subroutine static_sort
+  !> Stable counting sort by cell: the items visited in the given order (indices into cells) are
+  !> placed cell by cell, perm(new) = old; st(c) = first new index of cell c, st(ncell+1) = size + 1.
+  pure subroutine counting_sort(ncell, cells, order, st, perm)
+    integer, intent(in) :: ncell, cells(:), order(:)
+    integer, intent(out) :: st(:), perm(:)
+    integer :: k, c
     st = 0
-    do k = 1, n
-      if (wc(k) > 0) st(wc(k) + 1) = st(wc(k) + 1) + 1
+    do k = 1, size(order)
+      st(cells(order(k)) + 1) = st(cells(order(k)) + 1) + 1
     end do
     st(1) = 1
-    do c = 2, g%ncell + 1
+    do c = 2, ncell + 1
       st(c) = st(c) + st(c - 1)
     end do
-    do k = 1, n
-      c = wc(k)
-      if (c == 0) cycle
-      perm(st(c)) = k
+    do k = 1, size(order)
+      c = cells(order(k))
+      perm(st(c)) = order(k)
       st(c) = st(c) + 1
     end do
-    do c = g%ncell + 1, 2, -1
+    do c = ncell + 1, 2, -1
       st(c) = st(c - 1)
     end do
     st(1) = 1
-  end subroutine static_sort
+  end subroutine counting_sort
 end module sph2p_neighbours
