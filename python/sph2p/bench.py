@@ -122,7 +122,13 @@ def advance_to(
     wall = 0.0
     while sim.t < t_stop * (1 - 1e-14):
         t0 = time.perf_counter()
-        out = sim.advance(t_stop, chunk, threads)
+        try:
+            out = sim.advance(t_stop, chunk, threads)
+        except SolverError:
+            info = getattr(sim, "last_info", None) or {}
+            if dt_min is not None and info.get("steps", 0) > 0:
+                dt_min[0] = min(dt_min[0], info["dt_max"])
+            raise
         wall += time.perf_counter() - t0
         if dt_min is not None and out["taken"] > 0:
             dt_min[0] = min(dt_min[0], out["info"]["dt_max"])
@@ -677,7 +683,7 @@ def _parse_threads(text: str) -> list[int]:
         vals = []
     if not vals or any(v < 1 for v in vals):
         raise CaseError(f"--threads-list {text!r}: expected positive integers, e.g. 1,2")
-    return vals
+    return sorted(set(vals))
 
 
 def _cmd_throughput(args: argparse.Namespace) -> int:

@@ -274,6 +274,8 @@ def run_scenario(sc: Scenario, threads: int = 1) -> dict[str, Any]:
                     raise Timeout(f"wall-clock budget spent at t = {sim.t:.6g} s")
             row["status"] = "stable"
         except SolverError as e:
+            if sim.t > series[-1]["t"]:
+                sample()  # the last good state, just before the failing step
             row.update(
                 status="failed",
                 fail_step=e.step,
@@ -284,6 +286,8 @@ def run_scenario(sc: Scenario, threads: int = 1) -> dict[str, Any]:
                 message=e.message,
             )
         except Timeout as e:
+            if sim.t > series[-1]["t"]:
+                sample()
             row.update(status="timeout", message=str(e))
         row["t_reached"] = sim.t
         row["steps"] = sim.step
