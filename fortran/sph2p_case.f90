@@ -24,6 +24,7 @@ module sph2p_case
     character(len=16) :: kernel = 'wendland'
     real(dp) :: gravity = 9.81_dp, cfl = 0.2_dp
     integer :: shepard_every = 30
+    character(len=16) :: density_filter = 'mls'
     real(dp) :: xsph = 0.0_dp, alpha = 0.05_dp, alpha_air = 0.3_dp
     logical :: grad_correction = .true.
     logical :: laminar = .false.
@@ -219,6 +220,11 @@ contains
     case default
       msg = "interface_model = '"//trim(c%interface_model)// &
             "': allowed 'none', 'grenier', 'surface_tension', 'both'"; return
+    end select
+    select case (trim(adjustl(c%density_filter)))
+    case ('mls', 'shepard')
+    case default
+      msg = "density_filter = '"//trim(c%density_filter)//"': allowed 'mls', 'shepard'"; return
     end select
     select case (trim(adjustl(c%air_pressure_form)))
     case ('difference', 'sum')

@@ -1,6 +1,14 @@
-!> sph2p_filter: Shepard density filter applied to each phase separately (paper.md 2.3; SPHysics guide
-!> eqs. 1.20-1.21): rho_i <- sum_{j in phase(i)} m_j W_ij / sum_{j in phase(i)} V_j W_ij (self included),
-!> so the 1000:1 jump is never averaged. Gather form into a scratch array, OpenMP.
+!> sph2p_filter: density filters applied to each phase separately (paper.md 2.3), so the 1000:1 jump
+!> is never averaged. Gather form into a scratch array, OpenMP; every shepard_every steps.
+!>  'shepard' (SPHysics guide eqs. 1.20-1.21): rho_i <- sum_j m_j W_ij / sum_j V_j W_ij (same phase,
+!>     self included). Zeroth order: where the support is one-sided (walls, free surface, interface)
+!>     it averages a sloping density, so repeated filtering flattens the hydrostatic profile at the
+!>     ends of a column (measured: the still tank's top water layer +10 %, bottom -15 % of rho g H
+!>     after 3 s at dx = 0.05, growing with the number of steps).
+!>  'mls' (default; Colagrossi & Landrini 2003, Dilts 1999): first-order moving least squares,
+!>     W_ij <- (b0 + b1 x_ji + b2 y_ji) W_ij with b from the 3x3 moment matrix of the same-phase
+!>     neighbours, so linear density fields (hydrostatics) are kept exactly, also at boundaries;
+!>     falls back to Shepard where the moment matrix is near singular (fewer than ~3 neighbours).
 module sph2p_filter
   use sph2p_kinds, only: dp
   use sph2p_model, only: model_t
@@ -9,7 +17,7 @@ module sph2p_filter
   use sph2p_neighbours, only: row_range
   implicit none
   private
-  public :: shepard_filter
+  public :: shepard_filter, mls_filter
 
 contains
 
@@ -42,4 +50,57 @@ contains
     !$omp end parallel do
     s%rho(1:s%nf) = s%rscr(1:s%nf)
   end subroutine shepard_filter
+  !> Replace rho of every fluid particle by its per-phase first-order MLS estimate (kg/m^3).
+  subroutine mls_filter(m, s)
+    type(model_t), intent(in) :: m
+    type(state_t), intent(inout) :: s
+    integer :: i, j, dj, lo, hi, phi
+    real(dp) :: xi, yi, dxj, dyj, r2, w, vw, a(6), b0, b1, b2, det, c11, c12, c13, num, den
+
+    !$omp parallel do schedule(guided) default(none) shared(m, s) &
+    !$omp private(i, j, dj, lo, hi, phi, xi, yi, dxj, dyj, r2, w, vw, a, b0, b1, b2, det, c11, c12, &
+    !$omp   c13, num, den)
+    do i = 1, s%nf
+      xi = s%x(i); yi = s%y(i); phi = s%phase(i)
+      ! symmetric moment matrix [1 x y; x xx xy; y xy yy] (V W weighted), stored as a(1:6)
+      vw = s%mass(i)/s%rho(i)*m%w0
+      a = [vw, 0.0_dp, 0.0_dp, 0.0_dp, 0.0_dp, 0.0_dp]
+      do dj = -1, 1
+        call row_range(s%g, s%g%cstart, s%cell(i), dj, lo, hi)
+        do j = lo, hi
+          if (j == i .or. s%phase(j) /= phi) cycle
+          dxj = s%x(j) - xi; dyj = s%y(j) - yi
+          r2 = dxj*dxj + dyj*dyj
+          if (r2 >= m%support2) cycle
+          vw = s%mass(j)/s%rho(j)*kernel_w(m%kern, sqrt(r2)*m%hinv, m%akern)
+          a = a + vw*[1.0_dp, dxj, dyj, dxj*dxj, dxj*dyj, dyj*dyj]
+        end do
+      end do
+      ! first column of the inverse by cofactors
+      c11 = a(4)*a(6) - a(5)*a(5)
+      c12 = -(a(2)*a(6) - a(5)*a(3))
+      c13 = a(2)*a(5) - a(4)*a(3)
+      det = a(1)*c11 + a(2)*c12 + a(3)*c13
+      if (abs(det) > 1.0e-6_dp*abs(a(1)*c11) .and. abs(c11) > 0.0_dp) then
+        b0 = c11/det; b1 = c12/det; b2 = c13/det
+      else
+        b0 = 1.0_dp/a(1); b1 = 0; b2 = 0
+      end if
+      num = b0*s%mass(i)*m%w0; den = 0
+      do dj = -1, 1
+        call row_range(s%g, s%g%cstart, s%cell(i), dj, lo, hi)
+        do j = lo, hi
+          if (j == i .or. s%phase(j) /= phi) cycle
+          dxj = s%x(j) - xi; dyj = s%y(j) - yi
+          r2 = dxj*dxj + dyj*dyj
+          if (r2 >= m%support2) cycle
+          w = kernel_w(m%kern, sqrt(r2)*m%hinv, m%akern)
+          num = num + (b0 + b1*dxj + b2*dyj)*w*s%mass(j)
+        end do
+      end do
+      s%rscr(i) = num
+    end do
+    !$omp end parallel do
+    s%rho(1:s%nf) = s%rscr(1:s%nf)
+  end subroutine mls_filter
 end module sph2p_filter

@@ -19,7 +19,7 @@ module sph2p_integrator
   use sph2p_forces, only: fluid_forces
   use sph2p_surface, only: interface_normals
   use sph2p_boundary, only: wall_forces
-  use sph2p_filter, only: shepard_filter
+  use sph2p_filter, only: shepard_filter, mls_filter
   implicit none
   private
   public :: run_setup, run_advance, wtime, NPROF, NINFO
@@ -145,7 +145,13 @@ contains
         if (mod(nstep + 1, int(m%shepard_every, i8)) == 0) then
           tw = wtime()
           call sort_fluid(s, bad)
-          if (bad == 0) call shepard_filter(m, s)
+          if (bad == 0) then
+            if (m%mls) then
+              call mls_filter(m, s)
+            else
+              call shepard_filter(m, s)
+            end if
+          end if
           prof(P_FILT) = prof(P_FILT) + (wtime() - tw)
         end if
       end if

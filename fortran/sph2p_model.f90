@@ -25,6 +25,7 @@ module sph2p_model
     real(dp) :: width, height
     logical :: walls(4)          ! left, right, bottom, top
     integer :: shepard_every
+    logical :: mls                ! density filter: first-order MLS (else Shepard)
     logical :: two_phase, grenier_on, st_on, conc_on, laminar, xsph_on, ghost_on
   end type model_t
 
@@ -79,6 +80,7 @@ contains
     m%height = c%tank_height
     m%walls = [c%wall_left, c%wall_right, c%wall_bottom, c%wall_top]
     m%shepard_every = c%shepard_every
+    m%mls = trim(c%density_filter) == 'mls'
     m%two_phase = has_air
     m%grenier_on = has_air .and. (c%iface == IFACE_GRENIER .or. c%iface == IFACE_BOTH) &
                    .and. m%eps_iface > 0.0_dp

@@ -8,6 +8,7 @@ kernel = d%kernel
 gravity = d%gravity
 cfl = d%cfl
 shepard_every = d%shepard_every
+density_filter = d%density_filter
 xsph = d%xsph
 alpha = d%alpha
 alpha_air = d%alpha_air

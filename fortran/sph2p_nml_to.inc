@@ -8,6 +8,7 @@ c%kernel = kernel
 c%gravity = gravity
 c%cfl = cfl
 c%shepard_every = shepard_every
+c%density_filter = density_filter
 c%xsph = xsph
 c%alpha = alpha
 c%alpha_air = alpha_air

@@ -5,7 +5,7 @@ The parameter list below must match case_t and python/sph2p/schema.py (a test ch
 """
 from pathlib import Path
 
-PARAMS = """name:c64 dx:r t_end:r dt_out:r h_over_dx:r kernel:c16 gravity:r cfl:r shepard_every:i xsph:r
+PARAMS = """name:c64 dx:r t_end:r dt_out:r h_over_dx:r kernel:c16 gravity:r cfl:r shepard_every:i density_filter:c16 xsph:r
 alpha:r alpha_air:r grad_correction:l laminar:l mu_water:r mu_air:r rho0_water:r rho0_air:r gamma_water:r gamma_air:r c0_water:r
 c0_factor:r c0_air:r c0_air_factor:r h_ref:r interface_model:c16 air_pressure_form:c16 interface_eps:r sigma:r normal_eps:r
 concentration:l diffusivity:r diffusivity_air:r conc_c0:r conc_x0:r conc_y0:r conc_sigma0:r

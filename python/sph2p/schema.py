@@ -127,8 +127,12 @@ PARAMS: tuple[Param, ...] = (
        'Courant number of the variable time step',
        'numerics', lo=0.0, hi=1.0, lo_open=True),
     _p('shepard_every', 'int', 30, 'steps',
-       'per-phase Shepard density filter every N steps (0 = off)',
+       'per-phase density filter every N steps (0 = off)',
        'numerics', lo=0),
+    _p('density_filter', 'str', 'mls', '-',
+       "per-phase density filter: 'mls' (first order, keeps hydrostatic profiles at walls and "
+       "interfaces) or 'shepard' (zeroth order, the paper's)",
+       'numerics', choices=('mls', 'shepard')),
     _p('xsph', 'real', 0.0, '-',
        'XSPH coefficient (0 = off, 0.5 typical; same-phase neighbours)',
        'numerics', lo=0.0, hi=1.0),
