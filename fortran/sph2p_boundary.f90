@@ -47,7 +47,7 @@ contains
     ghost = m%ghost_on
     range = 2.0_dp*m%h
     if (ghost) range = 0.5_dp*m%dx
-    !$omp parallel do schedule(static) default(none) shared(m, s, range, ghost) &
+    !$omp parallel do schedule(dynamic, 64) default(none) shared(m, s, range, ghost) &
     !$omp private(i, k, dj, lo, hi, ph, xi, yi, dxk, dyk, psi, xi_t, qw, rr, pp, ez, eu, z, uperp, a, &
     !$omp   fx, fy, c0, r2, fac, pk, pt, vdr, mu, mk, dri, mumx, rhoi, pri, ci, ui, vi, h2)
     do i = 1, s%nf

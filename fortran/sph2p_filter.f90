@@ -28,7 +28,7 @@ contains
     integer :: i, j, dj, lo, hi, phi
     real(dp) :: xi, yi, dxij, dyij, r2, w, num, den
 
-    !$omp parallel do schedule(static) default(none) shared(m, s) &
+    !$omp parallel do schedule(dynamic, 64) default(none) shared(m, s) &
     !$omp private(i, j, dj, lo, hi, phi, xi, yi, dxij, dyij, r2, w, num, den)
     do i = 1, s%nf
       xi = s%x(i); yi = s%y(i); phi = s%phase(i)
@@ -57,7 +57,7 @@ contains
     integer :: i, j, dj, lo, hi, phi
     real(dp) :: xi, yi, dxj, dyj, r2, w, vw, a(6), b0, b1, b2, det, c11, c12, c13, num, den
 
-    !$omp parallel do schedule(guided) default(none) shared(m, s) &
+    !$omp parallel do schedule(dynamic, 64) default(none) shared(m, s) &
     !$omp private(i, j, dj, lo, hi, phi, xi, yi, dxj, dyj, r2, w, vw, a, b0, b1, b2, det, c11, c12, &
     !$omp   c13, num, den)
     do i = 1, s%nf

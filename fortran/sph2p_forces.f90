@@ -31,7 +31,11 @@
 !>                   under dt <= 0.125 h^2/D C keeps within its initial bounds. Gathered here when
 !>                   the case carries C, so it costs no neighbour pass of its own (profile: 'forces').
 !> Form: gather (each i writes only its own rates), OpenMP over i, no atomics; results independent of
-!> the thread count. The physics switches are loop-invariant logicals: a disabled term is a
+!> the thread count. Chosen over a symmetric half-stencil, which halves the kernel evaluations but
+!> needs atomics or per-thread copies to parallelise. Chunks of 64 particles are handed out
+!> dynamically: on an idle machine that costs nothing measurable against static blocks, and when
+!> another process holds a core the free thread takes over the work instead of waiting (static
+!> blocks ran 5-20x slower on 2 threads than on 1 under such load). The physics switches are loop-invariant logicals: a disabled term is a
 !> perfectly predicted branch and does no arithmetic (single-phase scenes skip R_ij, CSF and XSPH).
 module sph2p_forces
   use sph2p_kinds, only: dp
@@ -61,7 +65,7 @@ contains
     epsf = m%eps_iface; kern = m%kern
     st = m%st_on; gren = m%grenier_on; lam = m%laminar; xs = m%xsph_on; cc = m%conc_on
 
-    !$omp parallel do schedule(static) default(none) &
+    !$omp parallel do schedule(dynamic, 64) default(none) &
     !$omp shared(m, s, h, hinv, ak, ag, s2, eta2, epsf, kern, st, gren, lam, xs, cc) &
     !$omp private(i, j, dj, lo, hi, phi, xi, yi, ui, vi, rhoi, pri, ci, dxij, dyij, r2, q, fac, vx, vy, &
     !$omp   vdr, rhoj, mj, volj, spx, spy, svx, svy, dri, xsx, xsy, mumx, pt, mu, kn, kd, nhxi, nhyi, w, &

@@ -24,7 +24,7 @@ contains
     integer :: i, j, dj, lo, hi, phi
     real(dp) :: xi, yi, dxij, dyij, r2, fac, nxi, nyi, dc, nn
 
-    !$omp parallel do schedule(static) default(none) shared(m, s) &
+    !$omp parallel do schedule(dynamic, 64) default(none) shared(m, s) &
     !$omp private(i, j, dj, lo, hi, phi, xi, yi, dxij, dyij, r2, fac, nxi, nyi, dc, nn)
     do i = 1, s%nf
       xi = s%x(i); yi = s%y(i); phi = s%phase(i)
