@@ -18,18 +18,22 @@ module sph2p_geometry
 
 contains
 
-  !> Phase (0 empty, 1 water, 2 air) of the lattice site at (xs, ys).
+  !> Phase (0 empty, 1 water, 2 air) of the lattice site at (xs, ys). Rectangles are half-open,
+  !> x0 <= x < x1 (to 1e-6 dx), so a row of sites on an edge shared by two blocks (0.5 m at
+  !> dx = 0.04) goes to the upper/right block instead of to neither.
   pure function site_phase(c, xs, ys) result(ph)
     type(case_t), intent(in) :: c
     real(dp), intent(in) :: xs, ys
     integer :: ph, k
+    real(dp) :: eps
+    eps = 1.0e-6_dp*c%dx
     ph = 0
     if (c%fill_air) ph = PHASE_AIR
     do k = 1, MAXB
       select case (c%shape(k))
       case (SHAPE_RECT)
-        if (xs > c%block_x0(k) .and. xs < c%block_x1(k) .and. ys > c%block_y0(k) .and. ys < c%block_y1(k)) &
-          ph = c%block_phase(k)
+        if (xs >= c%block_x0(k) - eps .and. xs < c%block_x1(k) - eps .and. &
+            ys >= c%block_y0(k) - eps .and. ys < c%block_y1(k) - eps) ph = c%block_phase(k)
       case (SHAPE_CIRCLE)
         if ((xs - c%block_x0(k))**2 + (ys - c%block_y0(k))**2 < c%block_r(k)**2) ph = c%block_phase(k)
       case (SHAPE_NONE)

@@ -515,10 +515,11 @@ def _sites(n: int, dx: float):
 
 
 def _block_sites(params: dict, k: int, nx: int, ny: int) -> int:
-    """Lattice sites strictly inside block ``k`` (0-based), ignoring later blocks.
+    """Lattice sites inside block ``k`` (0-based), ignoring later blocks.
 
-    The same test as the core's: x0 < x < x1 and y0 < y < y1 for a rect, r^2 > distance^2 for a
-    circle, on the same float64 site coordinates, so the counts agree exactly.
+    The same test as the core's: x0 - eps <= x < x1 - eps (eps = 1e-6 dx, half-open so a shared
+    edge belongs to one block) and the same for y for a rect, distance^2 < r^2 for a circle, on the
+    same float64 site coordinates, so the counts agree exactly.
     """
     import numpy as np
 
@@ -528,8 +529,9 @@ def _block_sites(params: dict, k: int, nx: int, ny: int) -> int:
     xs, ys = _sites(nx, dx), _sites(ny, dx)
     if shape == "rect":
         x1, y1 = params["block_x1"][k], params["block_y1"][k]
-        nxin = int(np.count_nonzero((xs > x0) & (xs < x1)))
-        nyin = int(np.count_nonzero((ys > y0) & (ys < y1)))
+        eps = 1.0e-6 * dx
+        nxin = int(np.count_nonzero((xs >= x0 - eps) & (xs < x1 - eps)))
+        nyin = int(np.count_nonzero((ys >= y0 - eps) & (ys < y1 - eps)))
         return nxin * nyin
     r = params["block_r"][k]
     cols = xs[(xs > x0 - r - dx) & (xs < x0 + r + dx)]
