@@ -1114,11 +1114,14 @@ def validate_still_water(runner: Runner, mode: str) -> Report:
             vals["E_mean (%)"][-1] if vals["E_mean (%)"][-1] is not None else (float("nan"))
         )
         if last is not None and row:
+            rdx = float(res.case["dx"])
+            same = math.isclose(rdx, 0.01, rel_tol=1e-6)
             rep.compare(
                 f"Table 2, {model}, t = 2 s: E_rel (E_mean)",
-                f"{last:.3g} % ({vals['E_mean (%)'][-1]:.3g} %) at dx = {t2_dx:g} m",
+                f"{last:.3g} % ({vals['E_mean (%)'][-1]:.3g} %) at dx = {rdx:g} m",
                 f"paper {pv[-1]:.3g} % at dx = 0.01 m",
-                _verdict_lower(last, pv[-1]),
+                _verdict_lower(last, pv[-1])
+                + ("" if same else f", but at dx = {rdx:g} m, not the paper's 0.01 m"),
             )
     tab2.note = (
         "The paper's Table 2 measure is not defined in the paper (it differs from Table "
@@ -1134,9 +1137,14 @@ def validate_still_water(runner: Runner, mode: str) -> Report:
             "Table 2 ranking of the models at t = 2 s (E_mean)",
             f"{order} (spread {spread:.2g} points)",
             "paper: both < surface_tension < grenier (9.3 < 9.5 < 19.3 %)",
-            "same order"
-            if [m for _, m in ranked] == ["both", "surface_tension", "grenier"]
-            else "different order",
+            "no significant difference between the models (< 0.5 points; the paper's spread "
+            "is 10 points)"
+            if spread < 0.5
+            else (
+                "same order"
+                if [m for _, m in ranked] == ["both", "surface_tension", "grenier"]
+                else "different order"
+            ),
         )
 
     # ---- spurious speeds and interface
@@ -1899,7 +1907,10 @@ def validate_rising_bubble(runner: Runner, mode: str) -> Report:
         "measured centroid ('centroid'), and separately on the analytic path (x0, y0 + w t) "
         "('path'). Error: relative L2 = sqrt(sum (C - Ca)^2 / sum Ca^2) over all fluid particles. "
         "The analytic solution assumes the whole puff translates with the bubble; in the "
-        "simulation the water outside the bubble does not, so it is an idealisation."
+        "simulation the water outside the bubble does not, so it is an idealisation. By t = 0.5 s "
+        "the bubble has risen about 2R from rest: it is still in its start-up (it accelerates at "
+        "about g at first and deforms into a cap), so the Davies-Taylor speed of a steady cap is "
+        "a yardstick, not an exact reference."
     )
     runs = []
     for label, case in items:
@@ -1915,6 +1926,7 @@ def validate_rising_bubble(runner: Runner, mode: str) -> Report:
             "particles",
             "t (s)",
             "rise velocity (m/s)",
+            "velocity at the end (m/s)",
             "Davies-Taylor w (m/s)",
             "ratio",
             "centroid rise (m)",
@@ -1934,11 +1946,17 @@ def validate_rising_bubble(runner: Runner, mode: str) -> Report:
     for _label, D, res, s in runs:
         vr = rise_velocity(s["t"], s["yc"])
         t = float(s["t"][-1])
+        v_end = (
+            float((s["yc"][-1] - s["yc"][-2]) / (s["t"][-1] - s["t"][-2]))
+            if len(s["t"]) > 1
+            else float("nan")
+        )
         summ.add(
             D,
             res.n_particles,
             t,
             vr,
+            v_end,
             w,
             vr / w,
             s["yc"][-1] - s["yc"][0],
@@ -1956,7 +1974,7 @@ def validate_rising_bubble(runner: Runner, mode: str) -> Report:
         )
         rep.compare(
             f"rise velocity, D = {D:.0e}",
-            f"{vr:.3g} m/s (t >= 0.1 s)",
+            f"{vr:.3g} m/s mean over t >= 0.1 s, {v_end:.3g} m/s at t = {t:.2g} s",
             f"Davies-Taylor 2D {w:.3g} m/s",
             f"{100 * (vr / w - 1):+.0f} %"
             + ("; PROBLEM: the bubble does not rise" if not vr > 0 else ""),
@@ -2069,7 +2087,7 @@ def _bubble_figures(rep, runs, w: float, R: float) -> None:
         for ax in (axes[0, j], axes[1, j]):
             ax.plot([s["xc"][k]], [s["yc"][k]], "k+", ms=10)
     if sc is not None:
-        fig.colorbar(sc, ax=axes[0, :].tolist(), label="C", shrink=0.9)
+        fig.colorbar(sc, ax=axes.ravel().tolist(), label="C", shrink=0.6)
     _save(
         fig,
         rep,
@@ -2159,7 +2177,11 @@ def _bubble_figures(rep, runs, w: float, R: float) -> None:
         ax1.plot(s["t"], s["yc"] - s["yc"][0], "-o", ms=3, label=f"D = {D:.0e}")
         line = ax2.plot(s["t"], s["peak"], "-o", ms=3, label=f"SPH D = {D:.0e}")[0]
         ax2.plot(
-            s["t"], s["peak_exact"], "--", color=line.get_color(), label=f"analytic D = {D:.0e}"
+            s["t"],
+            s["peak_sampled"],
+            "--",
+            color=line.get_color(),
+            label=f"analytic at the particles, D = {D:.0e}",
         )
         line = ax3.plot(s["t"], s["l2_centroid"], "-o", ms=3, label=f"D = {D:.0e} centroid")[0]
         ax3.plot(s["t"], s["l2_path"], "--", color=line.get_color(), label=f"D = {D:.0e} path")
