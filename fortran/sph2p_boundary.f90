@@ -20,7 +20,9 @@
 !> feels the exact hydrostatic gradient up to the wall and no kernel-truncation push into it. The
 !> repulsive force then acts only as a backstop against penetration: same R, P, but with the range
 !> dx/2 (the initial stand-off) instead of 2h and full strength (eps = 1), so it is zero for a fluid
-!> at rest on the lattice. Ghosts cost one extra neighbour pass over the particles near walls.
+!> at rest on the lattice; for a particle approaching at u_perp, A is raised to u_perp^2/(dx/2) so
+!> the barrier's work exceeds u_perp^2/2 (air squeezed out between a jet and a wall arrives at tens
+!> of m/s and went through the 0.01 c^2/h barrier). Ghosts cost one extra neighbour pass over the particles near walls.
 !> Gather over fluid particles, OpenMP, no atomics.
 module sph2p_boundary
   use sph2p_kinds, only: dp, pi
@@ -92,8 +94,11 @@ contains
           c0 = m%c0(ph)
           qw = max(psi/h2, 1.0e-3_dp)
           if (ghost) then
-            ! backstop only: full strength inside the initial stand-off dx/2
+            ! backstop only: full strength inside the initial stand-off dx/2, and never weaker than
+            ! what stops the approach: the barrier's work A psi0 4/3 must exceed u_perp^2/2
             a = 0.01_dp*s%cs(i)**2/m%h
+            uperp = s%u(i)*s%wnx(k) + s%v(i)*s%wny(k)
+            if (uperp < 0.0_dp) a = max(a, uperp*uperp/h2)
             rr = a*(1.0_dp - qw)/sqrt(qw)*0.5_dp*(1.0_dp + cos(pi*xi_t/s%wdb(k)))
             fx = fx + rr*s%wnx(k); fy = fy + rr*s%wny(k)
             cycle

@@ -1,5 +1,6 @@
 !> sph2p_geometry: the case generator. Fluid particles sit on the lattice ((i-1/2)dx, (j-1/2)dx)
-!> inside the tank; a site takes the phase of the last block (rect or circle) containing it, or air
+!> inside the tank, i = 1..floor(W/dx) (whole cells only: when dx does not divide the tank the
+!> last site keeps at least dx/2 from the far wall instead of landing on top of it); a site takes the phase of the last block (rect or circle) containing it, or air
 !> when fill_air is set, or stays empty. Wall particles sit on the enabled tank sides, about
 !> wall_spacing*dx apart, with inward unit normals (corners: the normalised sum). Initial pressure
 !> is hydrostatic by the weight of the fluid above each site in its lattice column for water; in each
@@ -48,7 +49,7 @@ contains
     real(dp), intent(out) :: depth
     integer :: i, j, nx, ny, ph
     real(dp) :: ys
-    nx = nint(c%tank_width/c%dx); ny = nint(c%tank_height/c%dx)
+    nx = floor(c%tank_width/c%dx + 1.0e-6_dp); ny = floor(c%tank_height/c%dx + 1.0e-6_dp)
     nwater = 0; nair = 0; depth = 0.0_dp
     do j = 1, ny
       ys = (j - 0.5_dp)*c%dx
@@ -130,7 +131,7 @@ contains
     real(dp), intent(out), optional :: xg(:), yg(:)
     integer :: nx, ny, nl, l, i, j, ilo, ihi
     real(dp) :: d
-    nx = nint(c%tank_width/c%dx); ny = nint(c%tank_height/c%dx)
+    nx = floor(c%tank_width/c%dx + 1.0e-6_dp); ny = floor(c%tank_height/c%dx + 1.0e-6_dp)
     nl = ceiling(2.0_dp*c%h_over_dx)
     d = c%dx
     ilo = 1; ihi = nx
@@ -173,7 +174,7 @@ contains
     real(dp) :: xs, ys, acc, p, r2
     real(dp), allocatable :: pcol(:, :)
     integer, allocatable :: phs(:, :)
-    nx = nint(c%tank_width/c%dx); ny = nint(c%tank_height/c%dx)
+    nx = floor(c%tank_width/c%dx + 1.0e-6_dp); ny = floor(c%tank_height/c%dx + 1.0e-6_dp)
     allocate (pcol(nx, ny), phs(nx, ny))
     do j = 1, ny
       do i = 1, nx

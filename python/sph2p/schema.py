@@ -503,8 +503,9 @@ def set_value(params: dict, name: str, value: Any, index: int | None = None) -> 
 
 
 def _lattice_n(length: float, dx: float) -> int:
-    """Lattice sites along a side: nint(length/dx), as the core counts them."""
-    return math.floor(length / dx + 0.5)
+    """Lattice sites along a side: floor(length/dx + 1e-6), as the core counts them (only whole
+    cells, so the last site is at least dx/2 from the far wall)."""
+    return math.floor(length / dx + 1.0e-6)
 
 
 def _sites(n: int, dx: float):
