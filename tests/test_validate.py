@@ -89,6 +89,18 @@ def test_layer_depths_and_interface_check():
     assert ic2["gap"] < 0
 
 
+def test_lid_gap():
+    x, y, _p, ph = layered(dx=0.05)
+    assert V.lid_gap(x, y, ph, top=1.0, dx=0.05) == pytest.approx(0.5)
+    y2 = y  # left of x = 0.3 the fluid ends at the row y = 0.775: 4.5 dx under the lid
+    keep = (x >= 0.3) | (y <= 0.8)
+    assert V.lid_gap(x[keep], y2[keep], ph[keep], top=1.0, dx=0.05) == pytest.approx(4.5)
+    # a thin column by a wall (fewer than half the median count) does not count
+    xs = np.append(x, [1.2, 1.2])
+    ys = np.append(y, [0.1, 0.2])
+    assert V.lid_gap(xs, ys, np.append(ph, [2, 2]), top=1.0, dx=0.05) == pytest.approx(0.5)
+
+
 def test_spurious_speeds_centroid():
     u = np.array([0.0, 3.0, 0.1, 0.0])
     v = np.array([0.0, 4.0, 0.0, 2.0])

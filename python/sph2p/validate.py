@@ -68,6 +68,7 @@ __all__ = [
     "hydrostatic_errors",
     "interface_check",
     "layer_depths",
+    "lid_gap",
     "main_validate",
     "register",
     "relative_l2",
@@ -174,6 +175,32 @@ def interface_check(
         "water_above": int(np.count_nonzero(yw > y_interface + margin * dx)),
         "air_below": int(np.count_nonzero(ya < y_interface - margin * dx)),
     }
+
+
+def lid_gap(
+    x: np.ndarray, y: np.ndarray, phase: np.ndarray, *, top: float, dx: float, width: float = 2.0
+) -> float:
+    """Largest empty height under a lid at ``top`` (in dx): the fluid is binned in columns
+    ``width * dx`` wide (between its leftmost and rightmost particle; columns with less than half
+    the median particle count, e.g. a few particles in a slot by a wall, are left out) and the
+    largest ``(top - max y of the fluid in a column) / dx`` is returned.
+
+    About 0.5 on the initial lattice; growing means the fluid (air) has pulled away from the lid
+    somewhere, leaving a void the walls cannot fill.
+    """
+    x = np.asarray(x, dtype=np.float64)
+    y = np.asarray(y, dtype=np.float64)
+    fl = np.asarray(phase) > 0
+    if not np.any(fl):
+        return float("nan")
+    xf, yf = x[fl], y[fl]
+    w = width * dx
+    k = np.floor((xf - xf.min()) / w).astype(np.int64)
+    ymax = np.full(int(k.max()) + 1, -np.inf)
+    np.maximum.at(ymax, k, yf)
+    count = np.bincount(k, minlength=ymax.size)
+    full = count >= 0.5 * np.median(count[count > 0])  # leave out thin edge columns
+    return float((top - ymax[full].min()) / dx)
 
 
 def centroid(
@@ -852,7 +879,7 @@ RES = {
     "still_water_table2": {"quick": 0.05, "full": 0.01},
     "dam_break_single": {"quick": (20,), "full": (40, 80)},  # L/dx
     "dam_break_air": {"quick": (15,), "full": (40,)},
-    "dam_break_wall": {"quick": 1.0 / 15.0, "full": 0.02},
+    "dam_break_wall": {"quick": 0.0625, "full": 0.02},
     "rising_bubble": {"quick": 0.04, "full": 0.02},
 }
 """Resolutions per validation and mode (m, or L/dx for the dam break)."""
@@ -964,10 +991,13 @@ TABLE2_TIMES = (0.5, 1.0, 1.5, 2.0)
 
 
 def _interface_series(res, y_int: float, dx: float):
+    top = float(res.case["tank_height"])
+
     def fn(fr):
         ic = interface_check(fr.y, fr.phase, y_interface=y_int, dx=dx)
         sp = spurious_speeds(fr.u, fr.v, fr.phase)
-        return {**ic, "speed_water": sp["water"], "speed_air": sp["air"]}
+        lid = lid_gap(fr.x, fr.y, fr.phase, top=top, dx=dx)
+        return {**ic, "speed_water": sp["water"], "speed_air": sp["air"], "lid_gap": lid}
 
     return _series(res, fn)
 
@@ -1166,12 +1196,14 @@ def validate_still_water(runner: Runner, mode: str) -> Report:
             "max gap over run (dx)",
             "water above H_w+2dx",
             "air below H_w-2dx",
+            "void under the lid, initial / largest (dx)",
         ],
     )
     series = []
     crossed_any = False
     gap_max = -math.inf
     voids = []
+    lid_voids = []
     for label, case, _rec, res in allruns.values():
         if res is None:
             continue
@@ -1200,7 +1232,32 @@ def validate_still_water(runner: Runner, mode: str) -> Report:
             float(np.nanmax(s["gap_dx"])),
             water_above,
             air_below,
+            f"{s['lid_gap'][0]:.2g} / {float(np.nanmax(s['lid_gap'])):.2g}",
         )
+        vmax_w = float(np.nanmax(s["speed_water"]))
+        if vmax_w > 0.05 * math.sqrt(float(res.case["gravity"]) * hw):
+            fr0 = res.frame(0)
+            fl = fr0.phase > 0
+            margins = (
+                float(fr0.x[fl].min()) / dx,
+                (float(res.case["tank_width"]) - float(fr0.x[fl].max())) / dx,
+                float(fr0.y[fl].min()) / dx,
+                (float(res.case["tank_height"]) - float(fr0.y[fl].max())) / dx,
+            )
+            unequal = max(margins) - min(margins) > 0.1
+            rep.notes.append(
+                f"PROBLEM in {label}: the tank is not still: the water reaches {vmax_w:.2g} m/s "
+                f"(> 0.05 sqrt(g H_w)). Initial gaps between the fluid lattice and the walls "
+                f"(left, right, bottom, lid): {', '.join(f'{m:.2g}' for m in margins)} dx"
+                + (
+                    " - unequal: the lattice does not fit the tank (1/dx is not an integer), "
+                    "which sets the water sloshing."
+                    if unequal
+                    else "."
+                )
+            )
+        if np.nanmax(s["lid_gap"]) > s["lid_gap"][0] + 1.0:
+            lid_voids.append((label, float(s["lid_gap"][0]), float(np.nanmax(s["lid_gap"]))))
         hp = _hydro_params(res)
         _, es = _series(res, lambda f, hp=hp: _errors_of(f, hp))
         series.append((label, case, res, t, s, es))
@@ -1211,6 +1268,11 @@ def validate_still_water(runner: Runner, mode: str) -> Report:
         "water depth the lattice holds."
     )
     rep.tables.append(tab3)
+    for label, g0, g1 in lid_voids:
+        rep.notes.append(
+            f"PROBLEM in {label}: the air pulls away from the lid: the empty height under the lid "
+            f"grows from {g0:.2g} dx to {g1:.2g} dx (a void the walls cannot fill)."
+        )
     for label, g0 in voids:
         rep.notes.append(
             f"PROBLEM (initial state) in {label}: the initial gap between the top water row and "
@@ -1678,7 +1740,7 @@ def validate_dam_break_wall(runner: Runner, mode: str) -> Report:
         title="Dam break on a finite bed hitting a wall (paper §3.3, Fig. 11)",
     )
     dx = RES["dam_break_wall"][mode]
-    case = runner.case("dam_break_wall", dx=round(dx, 6))
+    case = runner.case("dam_break_wall", dx=dx)
     H = float(case["block_y1"][0])
     g = float(case["gravity"])
     W = float(case["tank_width"])
@@ -1697,8 +1759,10 @@ def validate_dam_break_wall(runner: Runner, mode: str) -> Report:
         return rep
     dxr = float(res.case["dx"])
     T = np.asarray(res.times) * tscale
-    front, runup, energies = [], [], []
+    front, runup, energies, lid = [], [], [], []
+    top = float(res.case["tank_height"])
     for fr in res:
+        lid.append(lid_gap(fr.x, fr.y, fr.phase, top=top, dx=dxr))
         front.append((dam_break_front(fr, dxr) + 0.5 * dxr) / H)
         w = fr.phase == 1
         near = w & (fr.x > W - 2.0 * dxr)
@@ -1772,7 +1836,14 @@ def validate_dam_break_wall(runner: Runner, mode: str) -> Report:
         "Impact, run-up and energy",
         ["quantity", "value", "note"],
     )
+    lid = np.array(lid)
+    k_lid = int(np.nanargmax(lid))
     tab2.add("T when the front reaches the wall", t_hit, "front within 1.5 dx of the wall")
+    tab2.add(
+        "largest empty height under the lid (dx)",
+        float(lid[k_lid]),
+        f"at T = {T[k_lid]:.3g}; initially {lid[0]:.2g} dx (the air should fill the closed tank)",
+    )
     tab2.add(
         "largest water height at the wall y/H",
         float(runup.max()),
@@ -1790,6 +1861,12 @@ def validate_dam_break_wall(runner: Runner, mode: str) -> Report:
         "of the largest potential energy released by the water",
     )
     rep.tables.append(tab2)
+    if lid[k_lid] > lid[0] + 1.0:
+        rep.notes.append(
+            f"PROBLEM: the air pulls away from the lid: the empty height under the lid grows from "
+            f"{lid[0]:.2g} dx to {lid[k_lid]:.2g} dx (at T = {T[k_lid]:.3g}), a void in a closed "
+            "tank full of air."
+        )
     rep.compare(
         "Fig. 11 snapshots",
         "see the figure",
