@@ -124,7 +124,10 @@ contains
   end subroutine geometry_walls
 
   !> Ghost pressure particles of wall_model = 'ghost': the fluid lattice continued nl layers behind
-  !> every wall (corners included where both walls exist). Count them (ng) and, if present, fill xg, yg.
+  !> every wall (corners included where both walls exist). Behind the right and top walls they
+  !> continue the lattice, not the wall line: when dx does not divide the tank the whole-cell
+  !> lattice ends short of the wall, and ghosts set off from the wall would leave a hole in the
+  !> kernel support there (air near a 5.366 m wall at dx = 0.0625 pulled away and left voids). Count them (ng) and, if present, fill xg, yg.
   subroutine geometry_ghosts(c, ng, xg, yg)
     type(case_t), intent(in) :: c
     integer, intent(out) :: ng
@@ -146,12 +149,12 @@ contains
       end if
       if (c%wall_top) then
         do i = ilo, ihi
-          call add((i - 0.5_dp)*d, c%tank_height + (l - 0.5_dp)*d)
+          call add((i - 0.5_dp)*d, (ny + l - 0.5_dp)*d)
         end do
       end if
       do j = 1, ny
         if (c%wall_left) call add(-(l - 0.5_dp)*d, (j - 0.5_dp)*d)
-        if (c%wall_right) call add(c%tank_width + (l - 0.5_dp)*d, (j - 0.5_dp)*d)
+        if (c%wall_right) call add((nx + l - 0.5_dp)*d, (j - 0.5_dp)*d)
       end do
     end do
   contains
