@@ -876,10 +876,10 @@ def _series(
 RES = {
     "hydrostatic": {"quick": (0.04, 0.02), "full": (0.02, 0.01)},
     "still_water_table1": {"quick": (0.05, 0.04, 0.03), "full": (0.03, 0.02, 0.01, 0.008)},
-    "still_water_table2": {"quick": 0.05, "full": 0.01},
+    "still_water_table2": {"quick": 0.04, "full": 0.01},
     "dam_break_single": {"quick": (20,), "full": (40, 80)},  # L/dx
     "dam_break_air": {"quick": (15,), "full": (40,)},
-    "dam_break_wall": {"quick": 0.0625, "full": 0.02},
+    "dam_break_wall": {"quick": 0.05, "full": 0.02},
     "rising_bubble": {"quick": 0.04, "full": 0.02},
 }
 """Resolutions per validation and mode (m, or L/dx for the dam break)."""
