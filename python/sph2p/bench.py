@@ -42,6 +42,7 @@ from typing import Any
 import numpy as np
 
 from .case import Case
+from .driver import PROFILE_PARTS
 from .errors import CaseError, SolverError, Sph2pError
 
 __all__ = [
@@ -75,17 +76,8 @@ TARGETS = {
 }
 """Issue 5's targets on this machine kind (2 cores): particle-steps/s on one thread, speed-up."""
 
-PROFILE_NAMES = (
-    "neighbours",
-    "forces",
-    "surface_tension",
-    "concentration",
-    "boundary",
-    "filter",
-    "integration",
-    "spare",
-)
-"""Names of the core's ``prof(8)`` entries, as in :data:`sph2p.driver.PROFILE_PARTS`."""
+PROFILE_NAMES = PROFILE_PARTS
+"""Names of the core's ``prof(8)`` entries (the driver's :data:`sph2p.driver.PROFILE_PARTS`)."""
 
 FAR = 1.0e30
 """A ``t_stop`` the runs never reach: the step count alone ends the call."""
