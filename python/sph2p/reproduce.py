@@ -140,6 +140,16 @@ def write_report(
             ),
             "",
         ]
+    reused = [r for rep in reports for r in rep.runs if r.reused]
+    if reused:
+        lines += [
+            (
+                f"{len(reused)} runs were read from earlier identical runs (`--reuse`): the total "
+                "wall time above is this call's (mostly post-processing); those runs took "
+                f"{_hms(sum(r.wall_s for r in reused))} when they were made."
+            ),
+            "",
+        ]
     cls = _classify(reports)
     lines += ["## Summary", ""]
     sections = (

@@ -1234,7 +1234,8 @@ def validate_still_water(runner: Runner, mode: str) -> Report:
             air_below,
             f"{s['lid_gap'][0]:.2g} / {float(np.nanmax(s['lid_gap'])):.2g}",
         )
-        vmax_w = float(np.nanmax(s["speed_water"]))
+        late = t >= 0.5 - 1e-9  # after the start-up transient
+        vmax_w = float(np.nanmax(s["speed_water"][late])) if np.any(late) else 0.0
         if vmax_w > 0.05 * math.sqrt(float(res.case["gravity"]) * hw):
             fr0 = res.frame(0)
             fl = fr0.phase > 0
@@ -1246,12 +1247,13 @@ def validate_still_water(runner: Runner, mode: str) -> Report:
             )
             unequal = max(margins) - min(margins) > 0.1
             rep.notes.append(
-                f"PROBLEM in {label}: the tank is not still: the water reaches {vmax_w:.2g} m/s "
-                f"(> 0.05 sqrt(g H_w)). Initial gaps between the fluid lattice and the walls "
+                f"PROBLEM in {label}: the tank is not still: after t = 0.5 s the water reaches "
+                f"{vmax_w:.2g} m/s (> 0.05 sqrt(g H_w)). Initial gaps between the fluid lattice "
+                "and the walls "
                 f"(left, right, bottom, lid): {', '.join(f'{m:.2g}' for m in margins)} dx"
                 + (
                     " - unequal: the lattice does not fit the tank (1/dx is not an integer), "
-                    "which sets the water sloshing."
+                    "a likely cause of sloshing."
                     if unequal
                     else "."
                 )
@@ -1293,6 +1295,18 @@ def validate_still_water(runner: Runner, mode: str) -> Report:
             "an independent prototype saw 0.4-0.85 dx; > 2 dx signals trouble",
             "ok" if gap_max <= 2.0 else "PROBLEM (gap opened by > 2 dx)",
         )
+        early = [
+            float(np.nanmax(s["speed_air"][(t > 0) & (t <= 0.2 + 1e-9)]))
+            for _, _, _, t, s, _ in series
+            if np.any((t > 0) & (t <= 0.2 + 1e-9))
+        ]
+        if early:
+            rep.compare(
+                "start-up transient: largest air speed in the first 0.2 s (any run)",
+                f"{max(early):.3g} m/s",
+                "0 (the tank starts at rest, hydrostatic)",
+                "no paper value",
+            )
         vmax = max(float(np.nanmax(s["speed_water"])) for *_, s, _ in series)
         vmax_a = max(float(np.nanmax(s["speed_air"])) for *_, s, _ in series)
         rep.compare(
@@ -1349,7 +1363,7 @@ def _still_water_figures(rep, runner, items1, t2_dx, get, conv, series, paper1) 
             _pressure_panel(
                 axes[0, j], fr, hp, f"{model}, dx = {res.case['dx']:g} m, t = {fr.time:.3g} s"
             )
-            half = max(6.0 * float(res.case["dx"]), 0.06)
+            half = max(4.0 * float(res.case["dx"]), 0.06)
             _pressure_panel(
                 axes[1, j],
                 fr,
