@@ -554,9 +554,9 @@ class Runner:
 
     ``overrides`` (``'NAME=VALUE'`` strings) are applied to every case after the validation's own
     parameters. Two runs with the same parameters are made once. With ``reuse`` an existing
-    complete output of the same parameters is read instead of running again. A run that fails
-    keeps its frames up to the failure; the failure is recorded and the validation goes on with
-    what there is.
+    complete output of the same parameters (and the same build of the core) is read instead of
+    running again. A run that fails keeps its frames up to the failure; the failure is recorded
+    and the validation goes on with what there is.
     """
 
     def __init__(
@@ -595,6 +595,18 @@ class Runner:
         p.pop("name", None)
         return json.dumps(p, sort_keys=True)
 
+    @staticmethod
+    def core_id() -> str:
+        """Identity of the compiled core (file size and modification time): ``--reuse`` only
+        reads outputs made by the same build."""
+        try:
+            from . import _core  # type: ignore[attr-defined]
+
+            st = os.stat(_core.__file__)
+            return f"{st.st_size}-{st.st_mtime_ns}"
+        except (ImportError, OSError, AttributeError, TypeError):
+            return "unknown"
+
     def run(self, case, label: str):
         """Run ``case`` (or reuse it); returns ``(record, result)`` (result None if no frame)."""
         from .driver import Simulation
@@ -619,7 +631,7 @@ class Runner:
         if self.reuse and path.is_file() and side.is_file():
             try:
                 stored = json.loads(side.read_text(encoding="utf-8"))
-                if stored.get("key") == key:
+                if stored.get("key") == key and stored.get("core") == self.core_id():
                     result = open_result(path)
                     if result.failed or not len(result) or result.times[-1] < case["t_end"] - 1e-9:
                         result = None
@@ -664,6 +676,7 @@ class Runner:
                     json.dumps(
                         {
                             "key": key,
+                            "core": self.core_id(),
                             "steps": rec.n_steps,
                             "wall_s": rec.wall_s,
                             "n_fluid": rec.n_fluid,
