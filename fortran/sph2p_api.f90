@@ -142,7 +142,7 @@ contains
     c%dx = h/c%h_over_dx; c%gravity = 0; c%alpha = 0
     call model_build(c, 1.0_dp, .true., m)
     m%sigma = 1.0_dp; m%st_on = .true.; m%grenier_on = .false.; m%laminar = .false.; m%xsph_on = .false.
-    call run_setup(m, s, n, 0, ie, msg)
+    call run_setup(s, n, 0, ie, msg)
     s%x = x; s%y = y; s%u = 0; s%v = 0; s%conc = 0; s%id = [(k, k=1, n)]
     s%phase = PHASE_WATER
     if (present(colour)) then

@@ -25,7 +25,8 @@ module sph2p_integrator
   public :: run_setup, run_advance, wtime, NPROF, NINFO
 
   integer, parameter :: NPROF = 8, NINFO = 16
-  integer, parameter :: P_NEIGH = 1, P_FORCE = 2, P_ST = 3, P_CONC = 4, P_WALL = 5, P_FILT = 6, P_INT = 7
+  ! prof(4) (concentration) stays 0: that rate is gathered in the force loop
+  integer, parameter :: P_NEIGH = 1, P_FORCE = 2, P_ST = 3, P_WALL = 5, P_FILT = 6, P_INT = 7
 
 contains
 
@@ -39,8 +40,7 @@ contains
 
   !> Allocate the state for nf fluid and nw wall particles, set up the grid over the domain and sort
   !> the walls. The caller then fills s%x ... and s%xw ... (walls before calling: pass them in).
-  subroutine run_setup(m, s, nf, nw, ierr, msg)
-    type(model_t), intent(in) :: m
+  subroutine run_setup(s, nf, nw, ierr, msg)
     type(state_t), intent(inout) :: s
     integer, intent(in) :: nf, nw
     integer, intent(out) :: ierr

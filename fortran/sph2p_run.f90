@@ -95,7 +95,7 @@ contains
         ' fluid + ', nw, ' walls expected'
       return
     end if
-    call run_setup(m, s, nf, nw, ierr, msg)
+    call run_setup(s, nf, nw, ierr, msg)
     if (ierr /= ERR_OK) return
     allocate (fidx(nf))
     k = 0

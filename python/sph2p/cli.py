@@ -140,7 +140,10 @@ def _cmd_run(args: argparse.Namespace) -> int:
         total = max(stats.wall_s, 1e-300)
         print("time per part:")
         for name, sec in stats.profile.items():
-            print(f"  {name:<16} {sec:10.3f} s  {100 * sec / total:5.1f} %")
+            if name == "spare":
+                continue
+            note = "  (gathered in the force loop)" if name == "concentration" else ""
+            print(f"  {name:<16} {sec:10.3f} s  {100 * sec / total:5.1f} %{note}")
         print(f"  {'total (wall)':<16} {stats.wall_s:10.3f} s")
     return 0
 
