@@ -213,16 +213,7 @@ class Simulation:
             ) from None
         a = self.arrays
         ierr, errmsg = self._core.init_particles(
-            self.casefile,
-            a["x"],
-            a["y"],
-            a["u"],
-            a["v"],
-            a["rho"],
-            a["p"],
-            a["mass"],
-            a["conc"],
-            self.phase,
+            self.casefile, *(a[k] for k in FIELDS), self.phase
         )
         _raise_for(int(ierr), errmsg, "init_particles")
         self.t = 0.0
@@ -284,14 +275,7 @@ class Simulation:
         a = self.arrays
         t_out, nstep_out, info, prof, ierr, errmsg = self._core.advance(
             self.casefile,
-            a["x"],
-            a["y"],
-            a["u"],
-            a["v"],
-            a["rho"],
-            a["p"],
-            a["mass"],
-            a["conc"],
+            *(a[k] for k in FIELDS),
             self.phase,
             float(self.t),
             int(self.step),

@@ -202,6 +202,12 @@ def profile_plot(
             ax.plot(rv[order], rc[order], "k-", lw=1.5, label=ref_label)
         else:
             ax.plot(rc[order], rv[order], "k-", lw=1.5, label=ref_label)
+    return _finish(fig, ax, xlabel, ylabel, title, path)
+
+
+
+def _finish(fig, ax, xlabel: str, ylabel: str, title: str | None, path) -> Any:
+    """Labels, grid, legend and title of a line plot; saved to ``path`` if given."""
     ax.set_xlabel(xlabel)
     ax.set_ylabel(ylabel)
     ax.grid(alpha=0.3)
@@ -211,7 +217,6 @@ def profile_plot(
     if path is not None:
         save(fig, path)
     return fig
-
 
 def time_series(
     t: np.ndarray,
@@ -237,15 +242,7 @@ def time_series(
         ax.plot(np.asarray(rt), np.asarray(rv), "o", mfc="none", label=label)
     if logy:
         ax.set_yscale("log")
-    ax.set_xlabel(xlabel)
-    ax.set_ylabel(ylabel)
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize="small")
-    if title:
-        ax.set_title(title)
-    if path is not None:
-        save(fig, path)
-    return fig
+    return _finish(fig, ax, xlabel, ylabel, title, path)
 
 
 def animate(
