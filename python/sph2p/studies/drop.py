@@ -198,7 +198,7 @@ def validate_oscillating_drop(runner: Runner, mode: str) -> Report:
         rec, res = runner.run(case, label)
         k = drop_constants(case.params, drop)
         if res is None:
-            tab.add(scheme, drop, n, rec.n_particles, *([None] * 12), rec.cpu_s, rec.failed)
+            tab.add(scheme, drop, n, rec.n_particles, *([None] * 11), rec.cpu_s, rec.failed)
             continue
         s = drop_series(res, drop)
         m = oscillation_measures(s, k)

@@ -27,7 +27,7 @@ from ..errors import CaseError, OutputError
 from .report import RUN_COLUMNS, Report, Table, log, run_cells
 from .validate import CASES, check_schemes, finish, format_plan, plan, run_units
 
-__all__ = ["ORDER", "PAPER_DX", "hms", "readme_block", "reproduce", "write_readme",
+__all__ = ["EXTENSIONS", "ORDER", "PAPER_DX", "hms", "readme_block", "reproduce", "write_readme",
            "write_report"]  # fmt: skip
 
 ORDER = tuple(CASES)
@@ -40,6 +40,24 @@ PAPER_ITEMS = {
     "dam_break_wall": "§3.3, Fig. 11",
     "rising_bubble": "§3.4, Figs. 13-16",
 }
+
+EXTENSIONS = {
+    "bubble_convergence": "beyond the paper (issue 11): the bubble with physical viscosity",
+    "viscous": "beyond the paper (issue 11): Couette, Poiseuille, two layers, Taylor-Green",
+    "oscillating_drop": "beyond the paper (issue 11): capillary oscillation of a 2D drop",
+    "static_drop": "beyond the paper (issue 11): Laplace jump and spurious currents",
+}
+"""The validations beyond the paper's (the low-dissipation scheme's checks), with what they are.
+``reproduce --full`` runs them at their quick resolutions (the paper's studies at the paper's):
+``sph2p validate NAME --full`` runs one of them at its own full resolutions."""
+
+
+def study_modes(mode: str, names: Sequence[str]) -> dict[str, str]:
+    """Validation -> mode for ``reproduce`` in ``mode``: every validation in ``mode``, except
+    that ``full`` runs the :data:`EXTENSIONS` quick (their full resolutions cost about twice the
+    paper's studies; ``sph2p validate NAME --full`` runs them)."""
+    return {n: ("quick" if mode == "full" and n in EXTENSIONS else mode) for n in names}
+
 
 PAPER_DX: dict[str, tuple[float, ...] | None] = {
     "hydrostatic": None,
@@ -97,7 +115,8 @@ def reproduce(
     if mode not in ("quick", "full"):
         raise CaseError(f"reproduce: mode {mode!r}: expected 'quick' or 'full'", value=mode)
     schemes = check_schemes(schemes, overrides)
-    units = plan(names, mode, schemes, overrides)
+    modes = study_modes(mode, names)
+    units = plan(names, modes, schemes, overrides)
     text = format_plan(units, jobs, threads)
     if dry_run:
         print(text)
@@ -107,7 +126,7 @@ def reproduce(
     out = Path(outdir)
     out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
-    per = run_units(units, outdir=out, mode=mode, jobs=jobs, threads=threads,
+    per = run_units(units, outdir=out, mode=modes, jobs=jobs, threads=threads,
                     overrides=overrides, reuse=reuse, progress=progress, quiet=quiet)  # fmt: skip
     reports: list[Report] = []
     for name in names:
@@ -178,6 +197,17 @@ def _header(reports: Sequence[Report], mode: str, wall_s: float, threads: int, j
             "no spacing for the dam breaks and the bubble)."
         )
         lines += [quick, ""]
+    else:
+        extra = [rep.case for rep in reports if rep.case in EXTENSIONS]
+        if extra:
+            full = (
+                "**Full mode**: the paper's studies at the paper's resolutions (where it states "
+                "them: the still tank, Tables 1-2) or finer than before (the dam breaks, the "
+                "bubble); the validations beyond the paper (" + ", ".join(extra) + ") at their "
+                "quick resolutions, to keep the whole under an hour on 2 cores: "
+                "`sph2p validate NAME --full` runs one of them at its full resolutions."
+            )
+            lines += [full, ""]
     reused = [r for rep in reports for r in rep.runs if r.reused]
     if reused:
         took = hms(sum(r.wall_s for r in reused))
@@ -211,7 +241,8 @@ def write_report(
     lines += ["## Contents", ""]
     for rep in reports:
         lines.append(
-            f"- [{rep.title or rep.case}](#{_anchor(rep, mode)}) ({PAPER_ITEMS.get(rep.case, '')})"
+            f"- [{rep.title or rep.case}](#{_anchor(rep, rep.mode)}) "
+            f"({PAPER_ITEMS.get(rep.case) or EXTENSIONS.get(rep.case, '')})"
         )
     lines.append("")
     for rep in reports:

@@ -2,7 +2,7 @@
 D = 1e-2, 1e-3, 1e-4 m^2/s (paper §3.4, Figs. 13-16): the rise velocity against Davies & Taylor,
 the concentration against the translating and spreading Gaussian, conservation and bounds; and the
 convergence of the rise velocity with dx, with laminar viscosity and no artificial viscosity, for
-each scheme (issue 11)."""
+each scheme (issue 11), is the validation ``bubble_convergence`` (:func:`validate_bubble_convergence`)."""
 
 from __future__ import annotations
 
@@ -20,7 +20,8 @@ from . import metrics as M
 from .report import Report, Table, add_figure, field_panel, figure
 from .runner import Runner
 
-__all__ = ["CONV", "DIFFUSIVITIES", "RES", "SCHEMES", "bubble_series", "validate_rising_bubble"]
+__all__ = ["CONV", "DIFFUSIVITIES", "RES", "SCHEMES", "bubble_series", "validate_bubble_convergence",
+           "validate_rising_bubble"]  # fmt: skip
 
 RES = {"quick": 0.04, "full": 0.02}
 """Spacing (m) per mode."""
@@ -137,11 +138,28 @@ def validate_rising_bubble(runner: Runner, mode: str) -> Report:
         for _label, D, res, s in runs:
             _fig_profiles(rep, D, res, s)
         _fig_rise(rep, runs, w)
-    _convergence(rep, runner, mode, R, w)
     return rep
 
 
 # ----------------------------------------------------------------------------- convergence
+
+
+def validate_bubble_convergence(runner: Runner, mode: str) -> Report:
+    """The rising bubble (the case of :func:`validate_rising_bubble`, without the scalar) with
+    laminar viscosity and no artificial viscosity at three R/dx per scheme (issue 11)."""
+    rep = Report("bubble_convergence", mode, runner.outdir,
+                 title="Rising bubble with physical viscosity: convergence with dx")  # fmt: skip
+    params = runner.case("rising_bubble").params
+    R, _bx, _by = bubble_radius(params)
+    w = bubble_rise_speed(R, float(params["gravity"]))
+    rep.intro = (
+        f"The rising bubble of `rising_bubble` (R = {R:g} m) with laminar viscosity (the case's "
+        "mu_water, mu_air), the artificial viscosity automatic (0 with laminar) and no scalar, "
+        f"to t = {CONV[mode]['t_end']:g} s at R/dx " + ", ".join(f"{n:.4g}" for n in CONV[mode]["R/dx"])
+        + " per scheme: whether the rise velocity converges with dx (issue 11)."
+    )
+    _convergence(rep, runner, mode, R, w)
+    return rep
 
 
 def _convergence(rep: Report, runner: Runner, mode: str, R: float, w: float) -> None:

@@ -321,24 +321,23 @@ CPU_PER_PARTICLE_STEP: dict[tuple[str, str], float] = {
     ("hydrostatic", "riemann"): 7.0e-7,
     ("still_water", "paper"): 4.9e-7,  # quiet: the full validation at the paper's dx
     ("still_water", "riemann"): 6.6e-7,  # quiet, likewise
-    ("dam_break", "paper"): 8.7e-7,
-    ("dam_break", "riemann"): 9.0e-7,
-    ("dam_break_wall", "paper"): 7.3e-7,
-    ("dam_break_wall", "riemann"): 9.4e-7,
-    ("rising_bubble", "paper"): 7.9e-7,
-    ("rising_bubble", "riemann"): 1.16e-6,
+    ("dam_break", "paper"): 5.8e-7,
+    ("dam_break", "riemann"): 8.7e-7,
+    ("dam_break_wall", "paper"): 6.7e-7,
+    ("dam_break_wall", "riemann"): 9.3e-7,
+    ("rising_bubble", "paper"): 6.6e-7,
+    ("rising_bubble", "riemann"): 1.1e-6,
     ("*", "paper"): 8.6e-7,
     ("*", "riemann"): 1.0e-6,
 }
 """CPU seconds per particle per step of :func:`sph2p.resources.run_estimate` (its steps are the
 CFL bound, so the factor also absorbs the steps it misses), per (case name, scheme); ('*', scheme)
-for the others. Measured by ``tools/calibrate_cost.py`` (one thread, 2-core machine under load):
-the CPU per step at the full mode's spacings (``--large``, a short time) times the ratio of the
-steps taken to the CFL bound over a whole coarse run (1.00-1.04 for 'paper'; 1.03-1.4 for
-'riemann', whose bubble steps are limited by more than the sound speed). The still tank's rates
-were measured on a quiet machine (``sph2p validate still_water --full --jobs 2``: 4.3-5.1e-7 for
-'paper', 6.0-6.5e-7 per step taken for 'riemann'); the rates measured under load ran up to 1.8x
-high for 'paper', so the other cases' estimates are likely high too."""
+for the others. The still tank's rates: the whole validation at the paper's dx on a quiet machine
+(``sph2p validate still_water --full --jobs 2``: 4.3-5.1e-7 for 'paper', 6.0-6.5e-7 for
+'riemann'). The others: ``tools/calibrate_cost.py --large`` on a quiet machine (the CPU per step
+at the full mode's spacings over a short time: 'paper' 4.3-5.0e-7, 'riemann' 6.4-8.2e-7), times
+1.35, the ratio of the still tank's whole-run rate to its short-run rate (lists grow as the flow
+develops, and more steps are taken than the CFL bound)."""
 
 
 def estimate_cpu(case: Case) -> dict[str, float]:

@@ -32,7 +32,7 @@ from .dam_break_wall import validate_dam_break_wall
 from .drop import validate_oscillating_drop, validate_static_drop
 from .hydrostatic import validate_hydrostatic
 from .report import Report, cost_error, log, merge_reports
-from .rising_bubble import validate_rising_bubble
+from .rising_bubble import validate_bubble_convergence, validate_rising_bubble
 from .runner import Progress, Runner, make_run, makespan, run_pool
 from .still_tank import validate_still_water
 from .viscous import validate_viscous
@@ -43,6 +43,7 @@ __all__ = [
     "check_schemes",
     "default_schemes",
     "format_plan",
+    "mode_of",
     "plan",
     "run_units",
     "validate",
@@ -56,6 +57,7 @@ CASES: dict[str, Callable[[Runner, str], Report]] = {
     "dam_break": validate_dam_break,
     "dam_break_wall": validate_dam_break_wall,
     "rising_bubble": validate_rising_bubble,
+    "bubble_convergence": validate_bubble_convergence,
     "viscous": validate_viscous,
     "oscillating_drop": validate_oscillating_drop,
     "static_drop": validate_static_drop,
@@ -138,14 +140,20 @@ def _run_unit(spec: Mapping[str, Any], on_run: Callable[[Any], None] | None = No
 # ----------------------------------------------------------------------------- plan
 
 
+def mode_of(mode: str | Mapping[str, str], case: str) -> str:
+    """The mode of validation ``case``: ``mode`` itself, or its entry when it maps case -> mode."""
+    return mode if isinstance(mode, str) else mode[case]
+
+
 def plan(
     cases: Sequence[str],
-    mode: str,
+    mode: str | Mapping[str, str],
     schemes: Sequence[str],
     overrides: Sequence[str] = (),
 ) -> list[dict[str, Any]]:
-    """Every unit's runs without running them: ``[{'case', 'scheme', 'runs': [RunRecord with
-    .estimate], 'cases': [(label, Case)], 'cpu_s', 'note'}]``. A study is run on a runner that returns no result (in a
+    """Every unit's runs without running them: ``[{'case', 'scheme', 'mode', 'runs': [RunRecord
+    with .estimate], 'cases': [(label, Case)], 'cpu_s', 'note'}]`` (``mode``: one for all, or
+    case -> mode). A study is run on a runner that returns no result (in a
     scratch folder): a study that cannot go on without results plans only the runs it asked for
     before it stopped (``note`` says so)."""
     out = []
@@ -158,11 +166,12 @@ def plan(
                 runner = _runner(spec, dry=True)
                 note = ""
                 try:
-                    CASES[case](runner, mode)
+                    CASES[case](runner, mode_of(mode, case))
                 except Exception as e:  # noqa: BLE001 - the plan is what was asked for so far
                     note = f"the plan may be incomplete ({type(e).__name__} without results)"
                 runs = list(runner.records)
-                out.append({"case": case, "scheme": scheme, "runs": runs, "note": note,
+                out.append({"case": case, "scheme": scheme, "mode": mode_of(mode, case),
+                            "runs": runs, "note": note,
                             "cases": list(runner.planned),
                             "cpu_s": sum(r.estimate["cpu_s"] for r in runs)})  # fmt: skip
     return out
@@ -180,7 +189,8 @@ def format_plan(units: Sequence[Mapping[str, Any]], jobs: int = 1, threads: int 
             "particle-step measured per case and scheme):")  # fmt: skip
     lines = [head]
     for u in units:
-        lines.append(f"  {u['case']:<15} {u['scheme']:<8} {len(u['runs']):>2} runs  "
+        how = f" ({u['mode']})" if "mode" in u else ""
+        lines.append(f"  {u['case'] + how:<26} {u['scheme']:<8} {len(u['runs']):>2} runs  "
                      f"{u['cpu_s']:>9,.0f} CPU-s" + (f"  ({u['note']})" if u["note"] else ""))  # fmt: skip
         for r in u["runs"]:
             e = r.estimate
@@ -219,7 +229,7 @@ def run_units(
     units: Sequence[Mapping[str, Any]],
     *,
     outdir: str | os.PathLike,
-    mode: str,
+    mode: str | Mapping[str, str],
     jobs: int = 1,
     threads: int = 0,
     overrides: Sequence[str] = (),
@@ -242,7 +252,8 @@ def run_units(
               "unit": _unit_name(u["case"], u["scheme"])}
              for u in units for label, case in u["cases"]]  # fmt: skip
     prog = Progress(est, workers=min(jobs, max(1, len(items))), quiet=quiet)
-    specs = [{"outdir": str(outdir), "case": u["case"], "scheme": u["scheme"], "mode": mode,
+    specs = [{"outdir": str(outdir), "case": u["case"], "scheme": u["scheme"],
+              "mode": u.get("mode", mode_of(mode, u["case"])),
               "threads": 1 if jobs > 1 else threads, "overrides": list(overrides),
               "reuse": reuse, "progress": False if jobs > 1 else progress, "quiet": quiet,
               "estimates": {r.label: r.estimate["cpu_s"] for r in u["runs"]}}
