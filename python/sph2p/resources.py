@@ -1,10 +1,10 @@
 """Resource limits checked before a run starts: memory, size and run time, threads.
 
 Memory: :func:`memory_estimate` counts every array a run allocates, part by part (the driver's
-arrays and the frame copy it writes, the core's working state, the cell grid, the ghost layers, and
-the geometry scratch that lays out the particles, which covers the box of lattice sites the blocks
-reach), from the particle counts the core generates. :func:`check_memory` refuses a
-case whose estimate does not fit in :func:`available_memory` (MemAvailable of /proc/meminfo, the
+arrays and the frame copy it writes, the core's working state, the neighbour lists and their kernel
+factors, the cell grid, the ghost layers, and the geometry scratch that lays out the particles,
+which covers the box of lattice sites the blocks reach), from the particle counts the core
+generates. :func:`check_memory` refuses a case whose estimate does not fit in :func:`available_memory` (MemAvailable of /proc/meminfo, the
 address-space limit RLIMIT_AS when one is set, and a cgroup memory limit) with
 :class:`~sph2p.errors.MemoryLimitError`.
 
@@ -72,6 +72,15 @@ SCRATCH_BYTES_PER_SITE_AIR = 4
 """air_regions: lab integer per site of the box (only when there is air)."""
 SCRATCH_BYTES_PER_AIR_SITE = 16
 """air_regions: stack(2, nair) + members(2, nair) integers."""
+LIST_BYTES_PER_ENTRY = 4
+"""sph2p_neighbours.f90 build_lists: nl_j / gl_k / wl_k, one integer per neighbour entry."""
+LIST_GROWTH = 1.05
+"""reserve(): a list that outgrows its array is reallocated 5 % larger."""
+FAC_BYTES_PER_ENTRY = 8
+"""nl_fac: the kernel factor of each fluid pair (real(dp)), cached when the fluid list holds at
+most FAC_CACHE_MAX entries (sph2p_state.f90)."""
+FAC_CACHE_MAX = 8_000_000
+"""sph2p_state.f90 FAC_CACHE_MAX."""
 FIXED_BYTES = 64 * 2**20
 """Python, numpy, h5py and the core's fixed buffers (a generous constant)."""
 THREAD_BYTES = 72 * 2**20
@@ -260,8 +269,19 @@ def memory_estimate(
     scratch = box * SCRATCH_BYTES_PER_SITE
     if air:
         scratch += box * SCRATCH_BYTES_PER_SITE_AIR + air_sites * SCRATCH_BYTES_PER_AIR_SITE
+    # neighbour lists: every fluid particle's neighbours within 2h + skin (one particle per dx^2
+    # in either phase); ghosts and walls lie in a band of about that width along the walls, so
+    # their entries are bounded by half a disc per ghost or wall particle
+    radius = (2.0 + float(params["neighbour_skin"])) * h
+    per = math.pi * radius**2 / dx**2
+    fluid_entries = nf * per
+    wall_entries = (ng + nw) * 0.5 * per
+    lists = (fluid_entries + wall_entries) * LIST_GROWTH * LIST_BYTES_PER_ENTRY
+    if fluid_entries * LIST_GROWTH <= FAC_CACHE_MAX:
+        lists += fluid_entries * LIST_GROWTH * FAC_BYTES_PER_ENTRY
     parts = {
         "python": n * PY_BYTES_PER_PARTICLE,
+        "neighbour_lists": lists,
         "core_state": nf * CORE_BYTES_PER_FLUID + nw * CORE_BYTES_PER_WALL,
         "ghosts": ng * CORE_BYTES_PER_GHOST,
         "grid": (ncell + 1) * GRID_BYTES_PER_CELL,
@@ -269,7 +289,8 @@ def memory_estimate(
         "fixed": FIXED_BYTES,
     }
     setup = parts["python"] + parts["geometry_scratch"] + nw * 24
-    stepping = parts["python"] + parts["core_state"] + parts["ghosts"] + parts["grid"]
+    stepping = (parts["python"] + parts["core_state"] + parts["ghosts"] + parts["grid"]
+                + parts["neighbour_lists"])  # fmt: skip
     parts["total"] = int(max(setup, stepping) + parts["fixed"])
     return {k: int(v) for k, v in parts.items()}
 
