@@ -4,9 +4,9 @@ Memory: :func:`memory_estimate` counts every array a run allocates, part by part
 arrays and the frame copy it writes, the core's working state, the neighbour lists and their kernel
 factors, the cell grid, the ghost layers, and the geometry scratch that lays out the particles,
 which covers the box of lattice sites the blocks reach), from the particle counts the core
-generates. :func:`check_memory` refuses a case whose estimate does not fit in :func:`available_memory` (MemAvailable of /proc/meminfo, the
-address-space limit RLIMIT_AS when one is set, and a cgroup memory limit) with
-:class:`~sph2p.errors.MemoryLimitError`.
+generates. :func:`check_memory` refuses a case whose estimate does not fit in
+:func:`available_memory` (MemAvailable of /proc/meminfo, the address-space limit RLIMIT_AS when
+one is set, and a cgroup memory limit) with :class:`~sph2p.errors.MemoryLimitError`.
 
 Size: :func:`run_estimate` gives the particle count, the number of steps (from the CFL limit
 dt = cfl h / c, c the largest sound speed, c0 = c0_factor sqrt(g H) when automatic) and a run time at
