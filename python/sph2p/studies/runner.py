@@ -35,6 +35,7 @@ from .report import cell, log
 
 __all__ = [
     "CPU_PER_PARTICLE_STEP",
+    "IN_MEMORY",
     "Progress",
     "RunRecord",
     "Runner",
@@ -47,6 +48,10 @@ __all__ = [
     "makespan",
     "run_pool",
 ]
+
+
+IN_MEMORY = "(in memory)"
+"""The ``output`` of a planned run that a study steps in memory (:meth:`Runner.plan_in_memory`)."""
 
 
 class Timeout(Sph2pError):
@@ -190,7 +195,7 @@ class Runner:
             return False
         rec = RunRecord(label=label, case=case.name, params=dict(case.overrides),
                         t_end=float(case["t_end"]), estimate=estimate_cpu(case),
-                        output="(in memory)")  # fmt: skip
+                        output=IN_MEMORY)  # fmt: skip
         rec.n_particles = int(rec.estimate["particles"])
         self.records.append(rec)
         return True

@@ -33,7 +33,7 @@ from .drop import validate_oscillating_drop, validate_static_drop
 from .hydrostatic import validate_hydrostatic
 from .report import Report, cost_error, log, merge_reports
 from .rising_bubble import validate_bubble_convergence, validate_rising_bubble
-from .runner import Progress, Runner, make_run, makespan, run_pool
+from .runner import IN_MEMORY, Progress, Runner, make_run, makespan, run_pool
 from .still_tank import validate_still_water
 from .viscous import validate_viscous
 
@@ -205,10 +205,14 @@ def format_plan(units: Sequence[Mapping[str, Any]], jobs: int = 1, threads: int 
     lines.append(f"Total: {total:,.0f} CPU-s ({_duration(total)}); per scheme: "
                  + ", ".join(f"{s} {_duration(c)}" for s, c in by_scheme.items()))  # fmt: skip
     if jobs > 1:
-        costs = [r.estimate["cpu_s"] for u in units for r in u["runs"]]
+        # a study that steps its runs in memory makes them one after the other, in one job
+        costs = [r.estimate["cpu_s"] for u in units for r in u["runs"]
+                 if not any(q.output == IN_MEMORY for q in u["runs"])]
+        costs += [u["cpu_s"] for u in units if any(r.output == IN_MEMORY for r in u["runs"])]
         wall = makespan(costs, jobs)
         lines.append(f"Wall with --jobs {jobs} (every run on its own thread, the costliest "
-                     f"first): about {_duration(wall)} (the costliest run alone: "
+                     f"first; a study that steps its runs in memory as one job): about "
+                     f"{_duration(wall)} (the costliest job alone: "
                      f"{_duration(max(costs, default=0.0))}).")  # fmt: skip
     else:
         n = threads if threads > 0 else (os.cpu_count() or 1)
@@ -259,11 +263,34 @@ def run_units(
               "estimates": {r.label: r.estimate["cpu_s"] for r in u["runs"]}}
              for u in units]  # fmt: skip
     made: dict[str, dict[str, Any]] = {_unit_name(s["case"], s["scheme"]): {} for s in specs}
-    if jobs > 1 and len(items) > 1:
-        items.sort(key=lambda it: -est.get((it["unit"], it["label"]), 0.0))
+    out: dict[tuple[str, str], Report] = {}
+    if jobs > 1 and len(items) + len(specs) > 1:
+        # a study that steps its runs in memory (no file to make beforehand) runs whole in the
+        # same pool, from the start, at the cost of its runs: it is often the longest unit
+        early = {_unit_name(u["case"], u["scheme"]): u for u in units
+                 if any(r.output == IN_MEMORY for r in u["runs"])}  # fmt: skip
+        jobs_list: list[dict[str, Any]] = [
+            {"kind": "run", "cost": est.get((it["unit"], it["label"]), 0.0), "item": it}
+            for it in items if it["unit"] not in early
+        ]  # fmt: skip
+        by_unit = {_unit_name(s["case"], s["scheme"]): s for s in specs}
+        jobs_list += [{"kind": "study", "cost": float(u["cpu_s"]), "spec": by_unit[name]}
+                      for name, u in early.items()]  # fmt: skip
+        jobs_list.sort(key=lambda j: -j["cost"])
 
         def arrived(k: int, res: Mapping[str, Any]) -> None:
-            it = items[k]
+            job = jobs_list[k]
+            if job["kind"] == "study":
+                spec = job["spec"]
+                unit = _unit_name(spec["case"], spec["scheme"])
+                rep = res.get("report")
+                if rep is None:  # the worker died: the study runs again after the pool
+                    return
+                out[(spec["case"], spec["scheme"])] = rep
+                for r in rep.runs:
+                    prog.done(unit, r.label, r.cpu_s, r.wall_s, r.reused, r.failed)
+                return
+            it = job["item"]
             rec = res.get("record")
             if rec is None:  # the worker died (a crash of the core): the study runs it again
                 prog.done(it["unit"], it["label"], float("nan"), 0.0, failed=res.get("message"))
@@ -272,24 +299,32 @@ def run_units(
             prog.done(it["unit"], it["label"], rec.cpu_s, rec.wall_s, rec.reused, rec.failed)
 
         if not quiet:
-            log(f"{len(items)} runs, {jobs} at a time (one thread each)")
-        run_pool(make_run, [{k: v for k, v in it.items() if k != "unit"} for it in items],
-                 jobs=jobs, on_result=arrived, threads=1)  # fmt: skip
-    out: dict[tuple[str, str], Report] = {}
+            extra = f" and {len(early)} studies that run in memory" if early else ""
+            log(f"{len(items) - sum(len(u['cases']) for u in early.values())} runs{extra}, "
+                f"{jobs} at a time (one thread each)")  # fmt: skip
+        run_pool(_pool_job, jobs_list, jobs=jobs, on_result=arrived, threads=1)
     if jobs > 1 and len(specs) > 1:  # the studies (reading the runs, figures) side by side too
-        posts = [{**spec, "made": made[_unit_name(spec["case"], spec["scheme"])]} for spec in specs]
-        for spec, res in zip(specs, run_pool(_post_unit, posts, jobs=jobs, threads=1), strict=True):
+        rest = [spec for spec in specs if (spec["case"], spec["scheme"]) not in out]
+        posts = [{**spec, "made": made[_unit_name(spec["case"], spec["scheme"])]} for spec in rest]
+        for spec, res in zip(rest, run_pool(_post_unit, posts, jobs=jobs, threads=1), strict=True):
             rep = res.get("report")
             if rep is None:  # the worker died: the study once more in this process
                 rep = _run_unit(spec, None, made[_unit_name(spec["case"], spec["scheme"])])
             out[(spec["case"], spec["scheme"])] = rep
-        return out
+        return {(s["case"], s["scheme"]): out[(s["case"], s["scheme"])] for s in specs}
     for spec in specs:
         unit = _unit_name(spec["case"], spec["scheme"])
         on_run = None if made[unit] else (lambda r, unit=unit: prog.done(
             unit, r.label, r.cpu_s, r.wall_s, r.reused, r.failed))  # fmt: skip
         out[(spec["case"], spec["scheme"])] = _run_unit(spec, on_run, made[unit])
     return out
+
+
+def _pool_job(job: Mapping[str, Any]) -> dict[str, Any]:
+    """One job of :func:`run_units`' pool: a planned run (:func:`make_run`) or a whole study."""
+    if job["kind"] == "study":
+        return _post_unit({**job["spec"], "made": {}})
+    return make_run({k: v for k, v in job["item"].items() if k != "unit"})
 
 
 def _post_unit(spec: Mapping[str, Any]) -> dict[str, Any]:
