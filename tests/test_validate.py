@@ -239,20 +239,30 @@ def test_tiny_reuse_and_values(tmp_path):
     assert rep2.table("hydrostatic_errors").column("E_mean (%)")[0] == e
 
 
+def _untimed(path):
+    """A table's CSV text without its timing columns (CPU or wall seconds differ run to run)."""
+    rows = [line.split(",") for line in path.read_text().splitlines()]
+    keep = [k for k, name in enumerate(rows[0]) if "CPU" not in name and "wall" not in name]
+    return [[r[k] for k in keep if k < len(r)] for r in rows]
+
+
 @needs_core
-def test_jobs_2_equals_jobs_1(tmp_path):
-    # Two units (the still tank for each scheme) in two worker processes, one thread each: every
-    # table the same as in one process on one thread, to the last bit.
-    kw = {"threads": 1, "overrides": TINY["still_water"], "progress": False, "quiet": True}
-    one = validate("still_water", "quick", tmp_path / "one", jobs=1, **kw)
-    two = validate("still_water", "quick", tmp_path / "two", jobs=2, **kw)
+@pytest.mark.parametrize("case", ["still_water", "dam_break_wall"])
+def test_jobs_2_equals_jobs_1(case, tmp_path):
+    # Two units (the case for each scheme) in two worker processes, one thread each: every table
+    # the same as in one process on one thread, to the last bit. The still tank's runs are made
+    # first and read by the studies; the wall dam break's study steps its runs in memory, so it
+    # runs whole in the pool.
+    kw = {"threads": 1, "overrides": TINY[case], "progress": False, "quiet": True}
+    one = validate(case, "quick", tmp_path / "one", jobs=1, **kw)
+    two = validate(case, "quick", tmp_path / "two", jobs=2, **kw)
     assert not one.failures and not two.failures
     assert [t.name for t in one.tables] == [t.name for t in two.tables]
     for a, b in zip(one.tables, two.tables, strict=True):
         if a.name in ("cost_error", "convergence_order"):  # CPU seconds differ
             continue
-        csv = f"still_water/{a.name}.csv"  # floats written by repr: equal text = equal bits
-        assert (tmp_path / "one" / csv).read_text() == (tmp_path / "two" / csv).read_text(), csv
+        csv = f"{case}/{a.name}.csv"  # floats written by repr: equal text = equal bits
+        assert _untimed(tmp_path / "one" / csv) == _untimed(tmp_path / "two" / csv), csv
     assert [c.sph2p for c in one.comparisons] == [c.sph2p for c in two.comparisons]
 
 
