@@ -103,6 +103,7 @@ contains
     character(len=MSG_LEN), intent(out) :: msg
     integer :: k
     real(dp) :: slack, rb
+    character(len=:), allocatable :: tv
     call params_check(c, ierr, msg)
     if (ierr /= ERR_OK) return
     ierr = ERR_CASE
@@ -122,13 +123,22 @@ contains
             "wall_slip = 'no_slip' and wall_model = 'ghost' (it acts through the laminar viscosity of "// &
             'the no-slip ghost layers)'; return
     end if
-    if (c%transport_velocity .and. c%xsph > 0.0_dp) then
-      msg = 'xsph = '//real_str(c%xsph)//': transport_velocity = .true. excludes xsph (both correct '// &
+    if (c%transport_velocity .and. c%air_transport > 0.0_dp) then
+      msg = 'air_transport = '//real_str(c%air_transport)//': transport_velocity = .true. already '// &
+            'moves the air with the transport velocity (set air_transport = 0)'; return
+    end if
+    if (c%transport_velocity) then
+      tv = 'transport_velocity = .true.'
+    else
+      tv = 'air_transport = '//real_str(c%air_transport)
+    end if
+    if ((c%transport_velocity .or. c%air_transport > 0.0_dp) .and. c%xsph > 0.0_dp) then
+      msg = 'xsph = '//real_str(c%xsph)//': '//tv//' excludes xsph (both correct '// &
             'the drift velocity; set xsph = 0)'; return
     end if
-    if (c%transport_velocity .and. c%wall_model /= WALL_GHOST .and. &
+    if ((c%transport_velocity .or. c%air_transport > 0.0_dp) .and. c%wall_model /= WALL_GHOST .and. &
         (c%wall_left .or. c%wall_right .or. c%wall_bottom .or. c%wall_top)) then
-      msg = "wall_model = 'repulsive': transport_velocity = .true. with walls needs wall_model = "// &
+      msg = "wall_model = 'repulsive': "//tv//" with walls needs wall_model = "// &
             "'ghost' (the ghost layers complete the kernel support that the background pressure acts on)"
       return
     end if

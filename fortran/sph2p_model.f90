@@ -133,10 +133,16 @@ contains
     m%delta_coef = 0.0_dp
     if (m%delta_on) m%delta_coef = 2.0_dp*c%delta*m%h*m%c0
     m%rho_h = m%rho0*m%gravity/m%c0**2
-    m%tvf = c%transport_velocity
+    ! transport velocity: both phases (transport_velocity), or the air alone (air_transport: the
+    ! water's p_b is 0, so its a_b is 0 and it moves with v)
+    m%tvf = c%transport_velocity .or. (has_air .and. c%air_transport > 0.0_dp)
     m%pb = 0.0_dp
     m%drift_on = m%xsph_on .or. m%tvf
-    if (m%tvf) m%pb = c%background_pressure*[1.0_dp, m%rho0(2)*m%c0(2)**2/(m%rho0(1)*m%c0(1)**2)]
+    if (c%transport_velocity) then
+      m%pb = c%background_pressure*[1.0_dp, m%rho0(2)*m%c0(2)**2/(m%rho0(1)*m%c0(1)**2)]
+    else if (m%tvf) then
+      m%pb = [0.0_dp, c%air_transport*m%rho0(2)*m%c0(2)**2]
+    end if
     m%psign = 1.0_dp
     if (c%air_pressure_form == PRESSURE_DIFFERENCE) m%psign(2) = -1.0_dp
   end subroutine model_build

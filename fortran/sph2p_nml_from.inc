@@ -22,6 +22,7 @@ riemann_eta = d%riemann_eta
 xsph = d%xsph
 transport_velocity = d%transport_velocity
 background_pressure = d%background_pressure
+air_transport = d%air_transport
 alpha = d%alpha
 alpha_air = d%alpha_air
 grad_correction = d%grad_correction

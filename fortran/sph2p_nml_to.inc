@@ -34,6 +34,7 @@ c%riemann_eta = riemann_eta
 c%xsph = xsph
 c%transport_velocity = transport_velocity
 c%background_pressure = background_pressure
+c%air_transport = air_transport
 c%alpha = alpha
 c%alpha_air = alpha_air
 c%grad_correction = grad_correction

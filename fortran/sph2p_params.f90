@@ -12,12 +12,12 @@ module sph2p_params
   public :: NR, NI, NINFO, NPROF, NFAIL
   public :: RV_DX, RV_T_END, RV_DT_OUT, RV_CFL_ADVECTIVE, RV_NEIGHBOUR_SKIN, RV_H_OVER_DX, RV_GRAVITY, &
             RV_BODY_FORCE_X, RV_BODY_FORCE_Y, RV_CFL, RV_DELTA, RV_RIEMANN_ETA, RV_XSPH, &
-            RV_BACKGROUND_PRESSURE, RV_ALPHA, RV_ALPHA_AIR, RV_MU_WATER, RV_MU_AIR, RV_RHO0_WATER, &
-            RV_RHO0_AIR, RV_GAMMA_WATER, RV_GAMMA_AIR, RV_C0_WATER, RV_C0_FACTOR, RV_C0_AIR, &
-            RV_C0_AIR_FACTOR, RV_H_REF, RV_INTERFACE_EPS, RV_SIGMA, RV_NORMAL_EPS, RV_DIFFUSIVITY, &
-            RV_DIFFUSIVITY_AIR, RV_CONC_C0, RV_CONC_X0, RV_CONC_Y0, RV_CONC_SIGMA0, RV_TANK_WIDTH, &
-            RV_TANK_HEIGHT, RV_WALL_SPACING, RV_LID_VELOCITY, RV_BLOCK_X0, RV_BLOCK_Y0, RV_BLOCK_X1, &
-            RV_BLOCK_Y1, RV_BLOCK_R, RV_BLOCK_EPS, RV_RHO_MIN_RATIO, RV_RHO_MAX_RATIO
+            RV_BACKGROUND_PRESSURE, RV_AIR_TRANSPORT, RV_ALPHA, RV_ALPHA_AIR, RV_MU_WATER, RV_MU_AIR, &
+            RV_RHO0_WATER, RV_RHO0_AIR, RV_GAMMA_WATER, RV_GAMMA_AIR, RV_C0_WATER, RV_C0_FACTOR, &
+            RV_C0_AIR, RV_C0_AIR_FACTOR, RV_H_REF, RV_INTERFACE_EPS, RV_SIGMA, RV_NORMAL_EPS, &
+            RV_DIFFUSIVITY, RV_DIFFUSIVITY_AIR, RV_CONC_C0, RV_CONC_X0, RV_CONC_Y0, RV_CONC_SIGMA0, &
+            RV_TANK_WIDTH, RV_TANK_HEIGHT, RV_WALL_SPACING, RV_LID_VELOCITY, RV_BLOCK_X0, RV_BLOCK_Y0, &
+            RV_BLOCK_X1, RV_BLOCK_Y1, RV_BLOCK_R, RV_BLOCK_EPS, RV_RHO_MIN_RATIO, RV_RHO_MAX_RATIO
   public :: IV_SCHEME, IV_INTEGRATOR, IV_TIME_STEPPING, IV_KERNEL, IV_SHEPARD_EVERY, IV_DENSITY_FILTER, &
             IV_DENSITY_DIFFUSION, IV_TRANSPORT_VELOCITY, IV_GRAD_CORRECTION, IV_LAMINAR, &
             IV_INTERFACE_MODEL, IV_AIR_PRESSURE_FORM, IV_CSF_WEIGHT, IV_CONCENTRATION, IV_CONC_PHASE, &
@@ -83,20 +83,20 @@ module sph2p_params
 
   ! The API's arrays: rv(NR) holds every real (arrays expanded), iv(NI) the ints, logicals
   ! (0/1) and option codes, both in table order; RV_X / IV_X is the (first) index of X.
-  integer, parameter :: NR = 138, NI = 72
+  integer, parameter :: NR = 139, NI = 72
   integer, parameter :: RV_DX = 1, RV_T_END = 2, RV_DT_OUT = 3, RV_CFL_ADVECTIVE = 4, &
                         RV_NEIGHBOUR_SKIN = 5, RV_H_OVER_DX = 6, RV_GRAVITY = 7, RV_BODY_FORCE_X = 8, &
                         RV_BODY_FORCE_Y = 9, RV_CFL = 10, RV_DELTA = 11, RV_RIEMANN_ETA = 12, &
-                        RV_XSPH = 13, RV_BACKGROUND_PRESSURE = 14, RV_ALPHA = 15, RV_ALPHA_AIR = 16, &
-                        RV_MU_WATER = 17, RV_MU_AIR = 18, RV_RHO0_WATER = 19, RV_RHO0_AIR = 20, &
-                        RV_GAMMA_WATER = 21, RV_GAMMA_AIR = 22, RV_C0_WATER = 23, RV_C0_FACTOR = 24, &
-                        RV_C0_AIR = 25, RV_C0_AIR_FACTOR = 26, RV_H_REF = 27, RV_INTERFACE_EPS = 28, &
-                        RV_SIGMA = 29, RV_NORMAL_EPS = 30, RV_DIFFUSIVITY = 31, RV_DIFFUSIVITY_AIR = 32, &
-                        RV_CONC_C0 = 33, RV_CONC_X0 = 34, RV_CONC_Y0 = 35, RV_CONC_SIGMA0 = 36, &
-                        RV_TANK_WIDTH = 37, RV_TANK_HEIGHT = 38, RV_WALL_SPACING = 39, &
-                        RV_LID_VELOCITY = 40, RV_BLOCK_X0 = 41, RV_BLOCK_Y0 = 57, RV_BLOCK_X1 = 73, &
-                        RV_BLOCK_Y1 = 89, RV_BLOCK_R = 105, RV_BLOCK_EPS = 121, RV_RHO_MIN_RATIO = 137, &
-                        RV_RHO_MAX_RATIO = 138
+                        RV_XSPH = 13, RV_BACKGROUND_PRESSURE = 14, RV_AIR_TRANSPORT = 15, RV_ALPHA = 16, &
+                        RV_ALPHA_AIR = 17, RV_MU_WATER = 18, RV_MU_AIR = 19, RV_RHO0_WATER = 20, &
+                        RV_RHO0_AIR = 21, RV_GAMMA_WATER = 22, RV_GAMMA_AIR = 23, RV_C0_WATER = 24, &
+                        RV_C0_FACTOR = 25, RV_C0_AIR = 26, RV_C0_AIR_FACTOR = 27, RV_H_REF = 28, &
+                        RV_INTERFACE_EPS = 29, RV_SIGMA = 30, RV_NORMAL_EPS = 31, RV_DIFFUSIVITY = 32, &
+                        RV_DIFFUSIVITY_AIR = 33, RV_CONC_C0 = 34, RV_CONC_X0 = 35, RV_CONC_Y0 = 36, &
+                        RV_CONC_SIGMA0 = 37, RV_TANK_WIDTH = 38, RV_TANK_HEIGHT = 39, &
+                        RV_WALL_SPACING = 40, RV_LID_VELOCITY = 41, RV_BLOCK_X0 = 42, RV_BLOCK_Y0 = 58, &
+                        RV_BLOCK_X1 = 74, RV_BLOCK_Y1 = 90, RV_BLOCK_R = 106, RV_BLOCK_EPS = 122, &
+                        RV_RHO_MIN_RATIO = 138, RV_RHO_MAX_RATIO = 139
   integer, parameter :: IV_SCHEME = 1, IV_INTEGRATOR = 2, IV_TIME_STEPPING = 3, IV_KERNEL = 4, &
                         IV_SHEPARD_EVERY = 5, IV_DENSITY_FILTER = 6, IV_DENSITY_DIFFUSION = 7, &
                         IV_TRANSPORT_VELOCITY = 8, IV_GRAD_CORRECTION = 9, IV_LAMINAR = 10, &
@@ -204,6 +204,10 @@ module sph2p_params
     !> background pressure p_b of the transport velocity in water (0 = automatic: 5 rho0_water
     !> c0_water^2); air uses p_b rho0_air c0_air^2/(rho0_water c0_water^2) [Pa]
     real(dp) :: background_pressure = 0.0_dp
+    !> transport velocity of the air alone (water moves with v): background pressure p_b =
+    !> air_transport rho0_air c0_air^2 (0 = off; 0.2 keeps a closed tank's air against its lid with
+    !> scheme 'riemann'); not with transport_velocity (which moves both phases); excludes xsph [-]
+    real(dp) :: air_transport = 0.0_dp
     !> Monaghan artificial viscosity coefficient of water-water pairs (< 0 = automatic: 0.05 for scheme
     !> 'paper' without laminar viscosity, 0 otherwise) [-]
     real(dp) :: alpha = -1.0_dp
@@ -470,6 +474,14 @@ contains
     if (.not. (c%background_pressure >= 0.0_dp)) then
       msg = 'background_pressure = '//real_str(c%background_pressure)// &
             ": must be >= 0 (Pa)"; return
+    end if
+    if (.not. ieee_is_finite(c%air_transport)) then
+      msg = 'air_transport = '//real_str(c%air_transport)// &
+            ": expected a finite number"; return
+    end if
+    if (.not. (c%air_transport >= 0.0_dp)) then
+      msg = 'air_transport = '//real_str(c%air_transport)// &
+            ": must be >= 0"; return
     end if
     if (.not. ieee_is_finite(c%alpha)) then
       msg = 'alpha = '//real_str(c%alpha)// &
@@ -799,6 +811,7 @@ contains
     rv(RV_RIEMANN_ETA) = c%riemann_eta
     rv(RV_XSPH) = c%xsph
     rv(RV_BACKGROUND_PRESSURE) = c%background_pressure
+    rv(RV_AIR_TRANSPORT) = c%air_transport
     rv(RV_ALPHA) = c%alpha
     rv(RV_ALPHA_AIR) = c%alpha_air
     rv(RV_MU_WATER) = c%mu_water
@@ -881,6 +894,7 @@ contains
     c%riemann_eta = rv(RV_RIEMANN_ETA)
     c%xsph = rv(RV_XSPH)
     c%background_pressure = rv(RV_BACKGROUND_PRESSURE)
+    c%air_transport = rv(RV_AIR_TRANSPORT)
     c%alpha = rv(RV_ALPHA)
     c%alpha_air = rv(RV_ALPHA_AIR)
     c%mu_water = rv(RV_MU_WATER)

@@ -224,6 +224,12 @@ PARAMS: tuple[Param, ...] = (
        'background pressure p_b of the transport velocity in water (0 = automatic: 5 rho0_water '
        'c0_water^2); air uses p_b rho0_air c0_air^2/(rho0_water c0_water^2)',
        'numerics', lo=0.0, auto=True),
+    _p('air_transport', 'real', 0.0, '-',
+       'transport velocity of the air alone (water moves with v): background pressure p_b = '
+       'air_transport rho0_air c0_air^2 (0 = off; 0.2 keeps a closed tank\'s air against its '
+       'lid with scheme \'riemann\'); not with transport_velocity (which moves both phases); '
+       'excludes xsph',
+       'numerics', lo=0.0),
     _p('alpha', 'real', -1.0, '-',
        'Monaghan artificial viscosity coefficient of water-water pairs (< 0 = automatic: 0.05 '
        "for scheme 'paper' without laminar viscosity, 0 otherwise)",
@@ -797,10 +803,19 @@ def validate(params: Mapping[str, Any]) -> None:
                     param="lid_velocity",
                     value=params["lid_velocity"],
                 )
-    if params["transport_velocity"]:
+    if params["transport_velocity"] and params["air_transport"] > 0.0:
+        raise CaseError(
+            f"air_transport = {params['air_transport']!r}: transport_velocity = .true. already "
+            "moves the air with the transport velocity (set air_transport = 0)",
+            param="air_transport",
+            value=params["air_transport"],
+        )
+    if params["transport_velocity"] or params["air_transport"] > 0.0:
+        tv = ("transport_velocity = .true." if params["transport_velocity"]
+              else f"air_transport = {params['air_transport']!r}")  # fmt: skip
         if params["xsph"] > 0.0:
             raise CaseError(
-                f"xsph = {params['xsph']!r}: transport_velocity = .true. excludes xsph "
+                f"xsph = {params['xsph']!r}: {tv} excludes xsph "
                 "(both correct the drift velocity; set xsph = 0)",
                 param="xsph",
                 value=params["xsph"],
@@ -808,7 +823,7 @@ def validate(params: Mapping[str, Any]) -> None:
         walls = any(params[w] for w in ("wall_left", "wall_right", "wall_bottom", "wall_top"))
         if walls and params["wall_model"] != "ghost":
             raise CaseError(
-                f"wall_model = {params['wall_model']!r}: transport_velocity = .true. with walls "
+                f"wall_model = {params['wall_model']!r}: {tv} with walls "
                 "needs wall_model = 'ghost' (the ghost layers complete the kernel support that "
                 "the background pressure acts on)",
                 param="wall_model",
