@@ -202,3 +202,20 @@ def test_solver_error_fields_come_from_the_core_integers():
     assert e.particle == int(info["fail_particle"]) >= 1
     assert e.phase == "water" and sim.phase[e.particle - 1] == 1  # caller's 1-based index
     assert sim.step == 0 and e.time == 0.0  # the arrays hold the state before the failing step
+
+
+@pytest.mark.parametrize("other", [{"transport_velocity": True}, {"xsph": 0.5},
+                                   {"wall_model": "repulsive"}])  # fmt: skip
+def test_air_transport_cross_checks_agree_in_python_and_the_core(api, other):
+    # the air's transport velocity excludes the two-phase one, XSPH and repulsive walls: the core
+    # (API path) refuses each with Python's message, and accepts the case without the conflict
+    params = _base_params()
+    params.update(air_transport=0.2, **other)
+    with pytest.raises(CaseError) as exc:
+        schema.validate(params)
+    ierr, msg = _resolve_error(api, params)
+    assert ierr == 1 and msg == str(exc.value), (msg, str(exc.value))
+    params = _base_params()
+    params["air_transport"] = 0.2
+    assert _resolve_error(api, params) == (0, ""), _resolve_error(api, params)
+    schema.validate(params)

@@ -755,6 +755,11 @@ def _human_bytes(n: float) -> str:
     return f"{n:.3g} TB"  # pragma: no cover
 
 
+def _refuse(params: Mapping[str, Any], name: str, why: str) -> None:
+    """Raise the CaseError of parameter ``name`` with its value and ``why``."""
+    raise CaseError(f"{name} = {params[name]!r}: {why}", param=name, value=params[name])
+
+
 def validate(params: Mapping[str, Any]) -> None:
     """Check every value and the rules across parameters that need no lattice.
 
@@ -797,38 +802,21 @@ def validate(params: Mapping[str, Any]) -> None:
         )
         for nm, ok, want in need:
             if not ok:
-                raise CaseError(
-                    f"lid_velocity = {params['lid_velocity']!r}: a moving lid needs {nm} = {want} "
-                    "(it acts through the laminar viscosity of the no-slip ghost layers)",
-                    param="lid_velocity",
-                    value=params["lid_velocity"],
-                )
+                _refuse(params, "lid_velocity", f"a moving lid needs {nm} = {want} (it acts "
+                        "through the laminar viscosity of the no-slip ghost layers)")  # fmt: skip
     if params["transport_velocity"] and params["air_transport"] > 0.0:
-        raise CaseError(
-            f"air_transport = {params['air_transport']!r}: transport_velocity = .true. already "
-            "moves the air with the transport velocity (set air_transport = 0)",
-            param="air_transport",
-            value=params["air_transport"],
-        )
+        _refuse(params, "air_transport", "transport_velocity = .true. already moves the air with "
+                "the transport velocity (set air_transport = 0)")  # fmt: skip
     if params["transport_velocity"] or params["air_transport"] > 0.0:
         tv = ("transport_velocity = .true." if params["transport_velocity"]
               else f"air_transport = {params['air_transport']!r}")  # fmt: skip
         if params["xsph"] > 0.0:
-            raise CaseError(
-                f"xsph = {params['xsph']!r}: {tv} excludes xsph "
-                "(both correct the drift velocity; set xsph = 0)",
-                param="xsph",
-                value=params["xsph"],
-            )
+            _refuse(params, "xsph", f"{tv} excludes xsph (both correct the drift velocity; set "
+                    "xsph = 0)")  # fmt: skip
         walls = any(params[w] for w in ("wall_left", "wall_right", "wall_bottom", "wall_top"))
         if walls and params["wall_model"] != "ghost":
-            raise CaseError(
-                f"wall_model = {params['wall_model']!r}: {tv} with walls "
-                "needs wall_model = 'ghost' (the ghost layers complete the kernel support that "
-                "the background pressure acts on)",
-                param="wall_model",
-                value=params["wall_model"],
-            )
+            _refuse(params, "wall_model", f"{tv} with walls needs wall_model = 'ghost' (the ghost "
+                    "layers complete the kernel support that the background pressure acts on)")  # fmt: skip
     slack = 1e-9 * max(W, H)
     for k, shape in enumerate(params["block_shape"]):
         if not shape:
