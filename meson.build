@@ -34,33 +34,45 @@ core_src = files(
 core = static_library('sph2p_core', core_src, pic: true, dependencies: omp,
   include_directories: include_directories('fortran'))
 
-api = files('fortran/sph2p_api.f90')
-wrap = custom_target('f2py',
-  input: api,
-  output: ['_coremodule.c', '_core-f2pywrappers2.f90'],
-  command: [py, '-m', 'numpy.f2py', '@INPUT@', '-m', '_core', '--lower', '--build-dir', '@OUTDIR@'])
-
-py.extension_module('_core',
-  [api, wrap, incdir_f2py / 'fortranobject.c'],
-  link_with: core,
-  dependencies: [np_dep, omp, declare_dependency(include_directories: include_directories(incdir_f2py))],
-  link_language: 'fortran',
-  install: true,
-  subdir: 'sph2p')
-
-# -Dmpi=enabled|auto|disabled (default disabled: a plain install needs no MPI). Only the standalone
-# solver is built with MPI (fortran/sph2p_mpi.f90, the domain decomposition); without it the solver
-# gets the serial stub of the same module (fortran/sph2p_mpi_stub.f90). The core and the Python
-# extension never link MPI.
+# -Dmpi=enabled|auto|disabled (default disabled: a plain install needs no MPI). The MPI layer is one
+# module, sph2p_mpi, with two sources: fortran/sph2p_mpi.f90 (the domain decomposition, docs/mpi.md)
+# and its serial stub fortran/sph2p_mpi_stub.f90. The core library never links MPI.
 mpi = dependency('mpi', language: 'fortran', required: get_option('mpi'))
+stub_src = files('fortran/sph2p_mpi_stub.f90')
 if mpi.found()
   par_src = files('fortran/sph2p_mpi.f90')
 else
-  par_src = files('fortran/sph2p_mpi_stub.f90')
+  par_src = stub_src
 endif
+
+# The Python extensions: the one API file fortran/sph2p_api.f90 wrapped by f2py, compiled against
+# one of the two sph2p_mpi sources, so both share every signature. sph2p._core (always) takes the
+# stub and never links MPI; sph2p._core_mpi (only with MPI) takes the decomposition and is what the
+# Python driver calls under mpirun (python/sph2p/parallel.py; MPI started by mpi4py).
+api = files('fortran/sph2p_api.f90')
+f2py_inc = declare_dependency(include_directories: include_directories(incdir_f2py))
+extensions = [['_core', stub_src, []]]
+if mpi.found()
+  extensions += [['_core_mpi', par_src, [mpi]]]
+endif
+foreach ext : extensions
+  wrap = custom_target('f2py' + ext[0],
+    input: api,
+    output: [ext[0] + 'module.c', ext[0] + '-f2pywrappers2.f90'],
+    command: [py, '-m', 'numpy.f2py', '@INPUT@', '-m', ext[0], '--lower', '--build-dir', '@OUTDIR@'])
+  py.extension_module(ext[0],
+    [api, ext[1], wrap, incdir_f2py / 'fortranobject.c'],
+    link_with: core,
+    dependencies: [np_dep, omp, f2py_inc] + ext[2],
+    link_language: 'fortran',
+    install: true,
+    subdir: 'sph2p')
+endforeach
+
+# The standalone solver: over MPI when it is found, else for one process (the stub).
 executable('sph2p-solver', ['fortran/sph2p_solver.f90', par_src], link_with: core,
   dependencies: [omp, mpi], include_directories: include_directories('fortran'),
   link_language: 'fortran', install: true)
 
-install_subdir('python/sph2p', install_dir: py.get_install_dir(), exclude_files: ['_core.so'])
+install_subdir('python/sph2p', install_dir: py.get_install_dir(), exclude_files: ['_core.so', '_core_mpi.so'])
 install_subdir('cases', install_dir: py.get_install_dir() / 'sph2p')

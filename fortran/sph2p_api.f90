@@ -1,4 +1,5 @@
-!> sph2p_api: the only module f2py sees (Python module sph2p._core). Plain arrays and scalars with
+!> sph2p_api: the only module f2py sees (Python modules sph2p._core and, built with MPI, the same API
+!> as sph2p._core_mpi, whose advance splits each call over the MPI ranks: docs/mpi.md). Plain arrays and scalars with
 !> iso_c_binding kinds (f2py maps real(dp) dummies to single precision silently, c_double it maps
 !> right); no derived types, no allocatable dummies, subroutines only, explicit shapes with n first.
 !> Every routine that can fail returns ierr (0 ok, 1 case, 2 solver, 3 allocation, 4 I/O) and errmsg;
@@ -22,6 +23,10 @@ module sph2p_api
   use sph2p_filter, only: density_filter
   use sph2p_integrator, only: run_setup
   use sph2p_run, only: case_of_arrays, case_resolve, init_arrays, advance_arrays
+  use sph2p_comm, only: comm_t
+  ! built twice (meson.build): sph2p._core with the serial stub of this module
+  ! (fortran/sph2p_mpi_stub.f90), sph2p._core_mpi with the decomposition (fortran/sph2p_mpi.f90)
+  use sph2p_mpi, only: par_new_comm
   implicit none
   private
   public :: layout, defaults, resolve, init_particles, advance, &
@@ -136,6 +141,7 @@ contains
     integer(i8) :: ns
     real(dp) :: t, inf(NINFO), pr(NPROF)
     character(len=MSG_LEN) :: msg
+    class(comm_t), allocatable :: comm
     if (nthreads > 0) then
 !$    call omp_set_num_threads(nthreads)
     end if
@@ -153,9 +159,14 @@ contains
       ! resolved already: the scene's depth is h_ref, and the phases present are in the arrays
       call model_build(c, c%h_ref, any(phase == PHASE_AIR), m)
       cok = carry_ok
-      call advance_arrays(c, m, n, x, y, u, v, rho, p, mass, conc, phase, carry, cok, t, ns, t_stop, &
-                          max_steps, inf, pr, ie, msg)
-      info = inf; prof = pr; carry_ok = cok
+      call par_new_comm(comm)  ! sph2p._core: the serial hooks; sph2p._core_mpi: the decomposition
+      if (.not. allocated(comm)) then
+        ie = ERR_ALLOC; msg = 'cannot allocate the communicator'
+      else
+        call advance_arrays(c, m, n, x, y, u, v, rho, p, mass, conc, phase, carry, cok, t, ns, t_stop, &
+                            max_steps, inf, pr, ie, msg, comm)
+        info = inf; prof = pr; carry_ok = cok
+      end if
     end if
     t_out = t; nstep_out = int(ns, c_int); ierr = ie; errmsg = msg
   end subroutine advance
