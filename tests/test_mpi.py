@@ -15,6 +15,7 @@ import os
 import shutil
 import signal
 import subprocess
+import sys
 import sysconfig
 import time
 from pathlib import Path
@@ -223,3 +224,182 @@ def test_a_killed_two_rank_run_keeps_its_complete_frames(mpirun, tmp_path):
     again = run(mpirun, 2, nml_short, cut, "--overwrite", "--quiet")
     assert again.returncode == 0, again.stderr
     assert cut.read_bytes() == ref_path.read_bytes()
+
+
+# ----------------------------------------------------------------------------- the Python entry point
+# `mpirun -n 2 python -m sph2p run ...`: every rank runs the driver, sph2p._core_mpi splits each call
+# of the core, rank 0 writes the HDF5 output. The reference is `sph2p run` on one process (the
+# serial core sph2p._core): the final state must be equal bit for bit (np.array_equal, no
+# tolerance), for the same reason as the solver's stream above.
+
+
+@pytest.fixture(scope="module")
+def mpi_python() -> str:
+    exe = shutil.which("mpirun")
+    if exe is None:
+        pytest.skip("mpirun not found (apt-get install openmpi-bin libopenmpi-dev)")
+    try:
+        import sph2p._core_mpi  # noqa: F401
+    except ImportError:
+        pytest.skip("sph2p was built without MPI (bash scripts/setup.sh --mpi)")
+    try:
+        import mpi4py  # noqa: F401
+    except ImportError:
+        pytest.skip("mpi4py is not installed (pip install mpi4py)")
+    return exe
+
+
+def py_run(mpirun: str | None, ranks: int, *args: str) -> list[str]:
+    cmd = [sys.executable, "-m", "sph2p", "run", *args]
+    return cmd if ranks == 1 else [mpirun, "-n", str(ranks), "--oversubscribe", *cmd]
+
+
+def py_call(mpirun, ranks: int, *args: str, timeout: float = 120) -> subprocess.CompletedProcess:
+    # the timeout is the test's guard against a hang (a rank waiting for one that has left)
+    return subprocess.run(
+        py_run(mpirun, ranks, *args),
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+        stdin=subprocess.DEVNULL,
+        env={**os.environ, **MPI_ENV},
+        check=False,
+    )
+
+
+def assert_same_state(a, b) -> None:
+    """Two frames hold the same time, step and every particle array (the carried rates included)."""
+    assert a.time == b.time and a.step == b.step
+    assert sorted(a) == sorted(b)
+    for key in a:
+        assert np.array_equal(a[key], b[key]), key
+
+
+PY_DAM = ["--set", "dx=0.0146", "t_end=0.12", "dt_out=0.04", "scheme=riemann",
+          "integrator=symplectic", "--threads", "1"]  # fmt: skip
+
+
+def test_python_on_two_ranks_gives_the_serial_output(mpi_python, tmp_path):
+    one, two = tmp_path / "one.h5", tmp_path / "two.h5"
+    r1 = py_call(mpi_python, 1, "dam_break", *PY_DAM, "-o", str(one))
+    assert r1.returncode == 0, r1.stderr
+    r2 = py_call(mpi_python, 2, "dam_break", *PY_DAM, "-o", str(two))
+    assert r2.returncode == 0, r2.stderr
+    assert "2 MPI ranks" in r2.stderr and r2.stderr.count("done:") == 1  # rank 0 alone prints
+    a, b = sph2p.open(one), sph2p.open(two)
+    assert len(a) == len(b) == 4
+    for k in range(len(a)):
+        assert_same_state(a.frame(k), b.frame(k))
+    assert (tmp_path / "two.xmf").exists() and not (tmp_path / "two.h5.lock").exists()
+
+
+SPLIT_SCRIPT = """
+import numpy as np, sph2p
+from sph2p import parallel
+from sph2p.driver import Simulation, core
+
+world = parallel.world()
+assert world is not None and world.size == 2
+case = sph2p.Case.load("dam_break").set(dx=0.0146, scheme="paper", integrator="symplectic")
+sim = Simulation(case)
+if world.rank == 1:  # only rank 1's copy: what rank 0 gets back for rank 1's slab comes from it
+    sim.u[sim.phase > 0] += 0.01
+sim.advance(0.02, 1000, 1)
+if world.rank == 0:
+    ref = Simulation(case)
+    ref._core = core()  # the serial core, on rank 0 alone
+    ref.advance(0.02, 1000, 1)
+    print("split", int(np.count_nonzero(sim.x != ref.x)), int(np.count_nonzero(sim.phase > 0)))
+"""
+
+
+def test_python_ranks_really_split_the_work(mpi_python, tmp_path):
+    """The test above cannot tell a split run from two ranks that each ran the whole case alone:
+    here only rank 1's copy of the state is perturbed (every fluid velocity + 1 cm/s), and the state
+    rank 0 gets back differs from rank 0's own serial run: rank 1 computed part of it."""
+    script = tmp_path / "split.py"
+    script.write_text(SPLIT_SCRIPT)
+    cmd = [mpi_python, "-n", "2", "--oversubscribe", sys.executable, str(script)]
+    r = subprocess.run(cmd, capture_output=True, text=True, timeout=120,
+                       env={**os.environ, **MPI_ENV}, check=False)  # fmt: skip
+    assert r.returncode == 0, r.stderr
+    line = [ln for ln in r.stdout.splitlines() if ln.startswith("split")]
+    assert line, r.stdout
+    differ, nfluid = map(int, line[0].split()[1:])
+    # two ranks that each ran the whole case would give rank 0 its serial state: differ = 0
+    assert 0 < differ <= nfluid, line[0]
+
+
+def test_python_two_ranks_killed_then_resumed_equal_the_uninterrupted_run(mpi_python, tmp_path):
+    """mpirun stopped (SIGTERM, forwarded to both ranks) after the first frames are on disk; then
+    `mpirun -n 2 python -m sph2p run --resume` completes the file, and its final frame is the
+    uninterrupted one-process run's, every array bit for bit (the house rule for resume)."""
+    # dx 0.0073 (1,361 particles) to t = 0.5 s: about 2,700 steps, seconds on 2 busy cores, while
+    # the kill comes after 4 of 51 frames (a fast machine cannot finish first)
+    args = ["dam_break", "--set", "dx=0.0073", "t_end=0.5", "dt_out=0.01", "scheme=riemann",
+            "integrator=symplectic", "--threads", "1", "--quiet"]  # fmt: skip
+    full, cut = tmp_path / "full.h5", tmp_path / "cut.h5"
+    proc = subprocess.Popen(
+        py_run(mpi_python, 2, *args, "-o", str(cut)),
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+        env={**os.environ, **MPI_ENV},
+    )
+    try:
+        deadline = time.monotonic() + 120
+        while time.monotonic() < deadline and proc.poll() is None:
+            time.sleep(0.1)
+            if cut.exists():
+                try:
+                    if len(sph2p.open(cut)) >= 4:
+                        break
+                except sph2p.Sph2pError:  # the first frame may be mid-write
+                    pass
+        assert proc.poll() is None, "the run finished before it could be stopped"
+        proc.send_signal(signal.SIGTERM)
+        proc.wait(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    killed = sph2p.open(cut)
+    assert 4 <= len(killed) and killed.last().time < 0.5
+    r = py_call(mpi_python, 2, *args, "-o", str(cut), "--resume")
+    assert r.returncode == 0, r.stderr
+    r1 = py_call(mpi_python, 1, *args, "-o", str(full))
+    assert r1.returncode == 0, r1.stderr
+    a, b = sph2p.open(full), sph2p.open(cut)
+    assert len(a) == len(b) == 51
+    assert_same_state(a.last(), b.last())
+
+
+def test_python_an_error_only_rank_0_meets_stops_every_rank(mpi_python, tmp_path):
+    """An existing output without --overwrite is rank 0's finding (it alone looks at files): every
+    rank stops with status 2 and one message, without waiting for each other, and the file is kept."""
+    out = tmp_path / "taken.h5"
+    out.write_bytes(b"an earlier result")
+    r = py_call(mpi_python, 2, "dam_break", *PY_DAM, "-o", str(out), timeout=60)
+    assert r.returncode == 2, r.stderr
+    ours = [ln for ln in r.stderr.splitlines() if ln.startswith("sph2p:")]
+    assert len(ours) == 1 and "exists" in ours[0], r.stderr
+    assert out.read_bytes() == b"an earlier result"
+
+
+def test_python_a_solver_failure_on_two_ranks_is_the_serial_one(mpi_python, tmp_path):
+    """The density guard of the solver test above, through the Python driver: both ranks stop in
+    the same step with status 3, rank 0 writes the last good frame, the same as one process."""
+    args = ["dam_break", "--set", "dx=0.0146", "t_end=0.15", "dt_out=0.01", "scheme=paper",
+            "rho_max_ratio=1.0102", "--threads", "1", "--quiet"]  # fmt: skip
+    one, two = tmp_path / "one.h5", tmp_path / "two.h5"
+    r1 = py_call(mpi_python, 1, *args, "-o", str(one))
+    assert r1.returncode == 3, r1.stderr
+    r2 = py_call(mpi_python, 2, *args, "-o", str(two))
+    assert r2.returncode == 3, r2.stderr
+    assert [ln for ln in r2.stderr.splitlines() if ln.startswith("sph2p:")] == [
+        ln for ln in r1.stderr.splitlines() if ln.startswith("sph2p:")
+    ]
+    a, b = sph2p.open(one), sph2p.open(two)
+    assert a.failed and "density" in a.failed and a.failed == b.failed
+    assert len(a) == len(b) >= 3
+    assert_same_state(a.last(), b.last())
+    assert not (tmp_path / "two.h5.lock").exists()

@@ -6,6 +6,12 @@ output that exists without ``--overwrite`` or that another run is writing; one l
 traceback), 3 solver failure, 4 output error (e.g. a full disk), 130 interrupted (SIGINT), 143
 terminated (SIGTERM/SIGHUP). Temporary files are removed on every one of these exits.
 
+Under ``mpirun -n N`` (``mpirun -n 2 python -m sph2p run CASE``, :mod:`sph2p.parallel`) every rank
+runs the command; rank 0 alone writes and prints (the other ranks' stdout and stderr go to
+/dev/null), and every rank exits with the same status. An unexpected error on one rank (an internal
+error, out of memory) is printed by that rank and ends the whole job (``MPI_Abort``, status 1 or 2),
+since the others would wait for it forever.
+
 Adding a subcommand from another module: give the module a function ``register(subparsers)``
 that adds its parser and sets ``func`` (``handler(args) -> int``) with ``set_defaults``, and list
 the module in :data:`PLUGIN_MODULES` (modules that are not there yet are skipped). Handlers raise
@@ -24,7 +30,7 @@ import sys
 from collections.abc import Callable, Sequence
 from typing import Any
 
-from . import __version__
+from . import __version__, parallel
 from .errors import BadFileError, CaseError, OutputError, SolverError, Sph2pError
 
 __all__ = ["PLUGIN_MODULES", "build_parser", "main", "register_command"]
@@ -125,23 +131,33 @@ def _cmd_run(args: argparse.Namespace) -> int:
     # refused before any work: an output that is an input, one that exists (without --overwrite
     # or --resume), one that another run is writing, too many threads, too little memory
     if output is not None:
-        resuming = args.resume and os.path.exists(output)
-        check_output_paths(
-            [output],
-            [case.source],
-            overwrite=args.overwrite,
-            allow=[output, xdmf_path(output)] if resuming else (),
-        )
-        check_not_busy(output)
+
+        def check() -> None:
+            resuming = args.resume and os.path.exists(output)
+            check_output_paths(
+                [output],
+                [case.source],
+                overwrite=args.overwrite,
+                allow=[output, xdmf_path(output)] if resuming else (),
+            )
+            check_not_busy(output)
+
+        par = parallel.world()
+        if par is None:
+            check()
+        else:
+            par.share(check)  # rank 0 looks at the files; its verdict stops every rank
     preflight(case, args.threads, notice=lambda line: print(f"sph2p: {line}", file=sys.stderr))
     progress = (not args.quiet) and (not args.json) and sys.stderr.isatty()
     if args.progress:
         progress = True
     with Simulation(case) as sim:
         if not args.quiet and not args.json:
+            par = parallel.world()
             print(
                 f"sph2p {__version__}: case {case.name!r}, {sim.n} particles "
                 f"({sim.n_fluid} fluid), t_end = {case['t_end']:g} s"
+                + (f", {par.size} MPI ranks" if par is not None else "")
                 + (f" -> {output}" if output else ""),
                 file=sys.stderr,
             )
@@ -397,10 +413,37 @@ def _signals_unwind():
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``sph2p`` console script; returns the exit status."""
     with _signals_unwind():
+        if not parallel.launched():
+            return _main(argv)
+        return _main_ranks(argv)
+
+
+def _main_ranks(argv: Sequence[str] | None) -> int:
+    """:func:`_main` on every rank of an MPI job: rank 0 prints, the others are silent; an error
+    that is not an :class:`Sph2pError` (those are met by every rank, or shared by rank 0) ends the
+    job (``MPI_Abort``)."""
+    try:
+        par = parallel.world()
+    except Sph2pError as e:  # mpi4py missing: every rank meets it, rank 0 says it
+        if parallel.launch_rank() == 0:
+            print(f"sph2p: error: {e}", file=sys.stderr)
+        return getattr(e, "exit_status", 1)
+    if par is None:  # one rank: as without mpirun
         return _main(argv)
+    saved = sys.stdout, sys.stderr
+    quiet = None
+    if not par.root:
+        quiet = open(os.devnull, "w")  # noqa: SIM115 - closed below
+        sys.stdout = sys.stderr = quiet
+    try:
+        return _main(argv, abort=par)
+    finally:
+        sys.stdout, sys.stderr = saved
+        if quiet is not None:
+            quiet.close()
 
 
-def _main(argv: Sequence[str] | None) -> int:
+def _main(argv: Sequence[str] | None, abort: parallel.World | None = None) -> int:
     try:
         parser = build_parser()
         args = parser.parse_args(argv)
@@ -435,18 +478,34 @@ def _main(argv: Sequence[str] | None) -> int:
         return getattr(e, "exit_status", 1)
     except MemoryError:
         print("sph2p: error: out of memory (more particles than memory allows; increase dx)",
-              file=sys.stderr)  # fmt: skip
-        return 2
+              file=_rank_stderr(abort))  # fmt: skip
+        return _end(abort, 2)
     except Exception as e:
-        if os.environ.get("SPH2P_DEBUG"):
+        if os.environ.get("SPH2P_DEBUG") and abort is None:
             raise
         line = " ".join(str(e).split())
         print(
             f"sph2p: internal error: {type(e).__name__}: {line} (set SPH2P_DEBUG=1 for a "
             "traceback)",
-            file=sys.stderr,
+            file=_rank_stderr(abort),
         )
-        return 1
+        return _end(abort, 1)
+
+
+def _rank_stderr(world: parallel.World | None):
+    """Where a rank reports an error of its own: stderr (the real one, with its rank, over MPI)."""
+    if world is None:
+        return sys.stderr
+    sys.__stderr__.write(f"sph2p: rank {world.rank} of {world.size}: ")
+    return sys.__stderr__
+
+
+def _end(world: parallel.World | None, status: int) -> int:
+    """``status`` on one process; over MPI the error was this rank's alone: end every rank."""
+    if world is not None:
+        sys.__stderr__.flush()
+        world.abort(status)
+    return status
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -7,6 +7,12 @@ it (``resolve``: checks, particle counts, automatic values) and passes the resol
 ``iv`` (:func:`sph2p.schema.to_arrays`) to every call. Frames are written at t = 0, every ``dt_out``
 and at ``t_end``.
 
+Under ``mpirun -n N`` (N > 1, :mod:`sph2p.parallel`) every rank holds a :class:`Simulation` of the
+same case and calls the same methods in the same order: ``advance`` goes to ``sph2p._core_mpi``,
+which splits each call over the ranks and returns the whole state, bit for bit the serial one, to
+every rank; rank 0 alone writes the output (and shows the progress), and shares the verdict of every
+check and write it makes, so an error there stops every rank with it.
+
 >>> sim = Simulation(Case.load("dam_break").set(dx=0.01))      # doctest: +SKIP
 >>> stats = sim.run(output="dam.h5")                            # doctest: +SKIP
 >>> stats.particle_steps_per_s                                  # doctest: +SKIP
@@ -23,7 +29,7 @@ from typing import Any
 
 import numpy as np
 
-from . import schema
+from . import parallel, schema
 from .case import Case, resolve
 from .errors import (
     BadFileError,
@@ -186,7 +192,8 @@ class Simulation:
         if not isinstance(case, Case):
             case = Case.load(case)
         self.case = case.copy()
-        self._core = core()
+        self._par = parallel.world()  # None on one process
+        self._core = core() if self._par is None else parallel.core_mpi()
         from .resources import check_memory
 
         check_memory(self.case)  # before any allocation: every array counted, scratch included
@@ -337,15 +344,21 @@ class Simulation:
         threads = check_threads(threads)
         writer = None
         if output is not None:
-            writer = H5Writer(
-                output,
-                self.resolved,
-                self.n,
-                resume=resume,
-                overwrite=overwrite,
-                inputs=[self.case.source],
-                program=f"sph2p run {self.case.name}",
-            )
+
+            def create() -> H5Writer:
+                return H5Writer(
+                    output,
+                    self.resolved,
+                    self.n,
+                    resume=resume,
+                    overwrite=overwrite,
+                    inputs=[self.case.source],
+                    program=f"sph2p run {self.case.name}",
+                )
+
+            # over MPI, rank 0 alone holds the writer (None elsewhere); its checks' verdict is
+            # every rank's
+            writer = create() if self._par is None else self._par.share(create)
         try:
             return self._run(writer, output, progress, threads, resume, profile, chunk_steps)
         finally:
@@ -357,29 +370,49 @@ class Simulation:
         p = self.case.params
         targets = output_times(p["t_end"], p["dt_out"])
         resumed = False
+        par = self._par
+        last, n_frames = None, 0
         if writer is not None:
             last = writer.resume_point() if resume else None
-            if last is not None:
-                self.set_state(last, time=last.time, step=last.step)
-                resumed = True
+            n_frames = writer.n_frames
+        if par is not None and output is not None:
+            # rank 0 read the file; the other ranks take its frame (pickled: bit for bit)
+            sent = None if last is None else (dict(last), last.time, last.step)
+            sent, n_frames = par.bcast((sent, n_frames) if par.root else None)
+            if sent is not None and not par.root:
+                from .io import Frame
+
+                fields, time, step = sent
+                last = Frame(-1, time, step, fields)
+        if last is not None:
+            self.set_state(last, time=last.time, step=last.step)
+            resumed = True
         t_start, step_start = self.t, self.step
         prof = np.zeros(len(PROFILE_PARTS))
         t_output = 0.0
         frames = 0
 
-        def write(failed: str | None = None) -> None:
-            nonlocal t_output, frames
-            if writer is None:
-                return
-            tw = _time.perf_counter()
+        def write_here(failed: str | None) -> bool:
+            """Write the frame (or mark the last one failed); True when a frame was added."""
             if failed and writer.last_step == self.step:
                 writer.mark_failed(failed)  # the last frame is already this state
-            else:
-                writer.write_frame(self.t, self.step, self.state(), failed=failed)
-                frames += 1
+                return False
+            writer.write_frame(self.t, self.step, self.state(), failed=failed)
+            return True
+
+        def write(failed: str | None = None) -> None:
+            nonlocal t_output, frames
+            if output is None:
+                return
+            tw = _time.perf_counter()
+            if par is None:
+                added = write_here(failed)
+            else:  # rank 0 writes; a failed write stops every rank (OutputError on each)
+                added = par.share(lambda: write_here(failed), to_all=True)
+            frames += int(added)
             t_output += _time.perf_counter() - tw
 
-        if writer is not None and writer.n_frames == 0:
+        if output is not None and n_frames == 0:
             write()
         pending = [t for t in targets if t > self.t + 1e-12 * max(1.0, abs(self.t))]
         if self.t > targets[-1] * (1 + 1e-12):
@@ -388,7 +421,8 @@ class Simulation:
                 param="t_end",
                 value=p["t_end"],
             )
-        bar = _Progress(p["t_end"], self.t, enabled=progress, label=self.case.name)
+        shown = progress and (par is None or par.root)
+        bar = _Progress(p["t_end"], self.t, enabled=shown, label=self.case.name)
         chunk = int(chunk_steps) if chunk_steps else default_chunk(self.n)
         try:
             for t_stop in pending:
