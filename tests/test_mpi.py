@@ -7,6 +7,10 @@ The reference is the same program on one process, whose order of summation the d
 reproduce exactly: equality is byte for byte of the whole output stream (header with the resolved
 case, every frame, the end record), so there is no tolerance. Skipped when mpirun is missing or the
 installed sph2p-solver was built without MPI (``bash scripts/setup.sh --mpi`` builds it with MPI).
+
+The second half runs the Python entry point (``mpirun -n 2 python -m sph2p run``, sph2p._core_mpi
+and mpi4py; skipped without them): the same bit-for-bit equality with one process, a kill and
+``--resume`` on 2 ranks, and errors that only rank 0 meets stopping every rank without a hang.
 """
 
 from __future__ import annotations
@@ -403,3 +407,32 @@ def test_python_a_solver_failure_on_two_ranks_is_the_serial_one(mpi_python, tmp_
     assert len(a) == len(b) >= 3
     assert_same_state(a.last(), b.last())
     assert not (tmp_path / "two.h5.lock").exists()
+
+
+HIDE_SCRIPT = """
+import sys
+sys.modules[{module!r}] = None  # as if it were not installed
+from sph2p.cli import main
+sys.exit(main(sys.argv[1:]))
+"""
+
+
+@pytest.mark.parametrize(
+    ("module", "says"),
+    [("mpi4py", "pip install mpi4py"), ("sph2p._core_mpi", "built without MPI")],
+)
+def test_python_under_mpirun_without_mpi4py_or_the_mpi_build_says_what_to_install(
+    mpi_python, tmp_path, module, says
+):
+    """Every rank meets the missing piece: one line from rank 0, status 1, no rank left waiting."""
+    script = tmp_path / "hide.py"
+    script.write_text(HIDE_SCRIPT.format(module=module))
+    out = tmp_path / "out.h5"
+    cmd = [mpi_python, "-n", "2", "--oversubscribe", sys.executable, str(script), "run",
+           "dam_break", *PY_DAM, "-o", str(out)]  # fmt: skip
+    r = subprocess.run(cmd, capture_output=True, text=True, timeout=60,
+                       env={**os.environ, **MPI_ENV}, check=False)  # fmt: skip
+    assert r.returncode == 1, r.stderr
+    ours = [ln for ln in r.stderr.splitlines() if ln.startswith("sph2p:")]
+    assert len(ours) == 1 and says in ours[0], r.stderr
+    assert not out.exists()
