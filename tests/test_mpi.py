@@ -338,9 +338,10 @@ def test_python_two_ranks_killed_then_resumed_equal_the_uninterrupted_run(mpi_py
     """mpirun stopped (SIGTERM, forwarded to both ranks) after the first frames are on disk; then
     `mpirun -n 2 python -m sph2p run --resume` completes the file, and its final frame is the
     uninterrupted one-process run's, every array bit for bit (the house rule for resume)."""
-    # dx 0.0073 (1,361 particles) to t = 0.5 s: about 2,700 steps, seconds on 2 busy cores, while
-    # the kill comes after 4 of 51 frames (a fast machine cannot finish first)
-    args = ["dam_break", "--set", "dx=0.0073", "t_end=0.5", "dt_out=0.01", "scheme=riemann",
+    # dx 0.0073 (1,361 particles) to t = 1 s: about 5,500 steps, well over 10 s on 2 busy cores,
+    # and the kill comes after 4 of 101 frames: mpirun forwards SIGTERM about 1 s late (5 more
+    # frames were written here), so a fast machine could finish a much shorter run first
+    args = ["dam_break", "--set", "dx=0.0073", "t_end=1.0", "dt_out=0.01", "scheme=riemann",
             "integrator=symplectic", "--threads", "1", "--quiet"]  # fmt: skip
     full, cut = tmp_path / "full.h5", tmp_path / "cut.h5"
     proc = subprocess.Popen(
@@ -367,13 +368,13 @@ def test_python_two_ranks_killed_then_resumed_equal_the_uninterrupted_run(mpi_py
             proc.kill()
             proc.wait()
     killed = sph2p.open(cut)
-    assert 4 <= len(killed) and killed.last().time < 0.5
+    assert 4 <= len(killed) and killed.last().time < 1.0
     r = py_call(mpi_python, 2, *args, "-o", str(cut), "--resume")
     assert r.returncode == 0, r.stderr
     r1 = py_call(mpi_python, 1, *args, "-o", str(full))
     assert r1.returncode == 0, r1.stderr
     a, b = sph2p.open(full), sph2p.open(cut)
-    assert len(a) == len(b) == 51
+    assert len(a) == len(b) == 101
     assert_same_state(a.last(), b.last())
 
 
