@@ -1,7 +1,7 @@
-!> sph2p_api: the only module f2py sees (Python modules sph2p._core and, built with MPI, the same API
-!> as sph2p._core_mpi, whose advance splits each call over the MPI ranks: docs/mpi.md). Plain arrays and scalars with
-!> iso_c_binding kinds (f2py maps real(dp) dummies to single precision silently, c_double it maps
-!> right); no derived types, no allocatable dummies, subroutines only, explicit shapes with n first.
+!> sph2p_api: the only module f2py sees (Python module sph2p._core; built with MPI, the same API is
+!> also sph2p._core_mpi, whose advance splits each call over the MPI ranks: docs/mpi.md). Plain
+!> arrays and scalars with iso_c_binding kinds (f2py maps real(dp) dummies to single precision
+!> silently, c_double it maps right); no derived types, no allocatable dummies, subroutines only, explicit shapes with n first.
 !> Every routine that can fail returns ierr (0 ok, 1 case, 2 solver, 3 allocation, 4 I/O) and errmsg;
 !> none stops. The core is stateless between calls: the caller owns the arrays, the time and the step
 !> counter. A case crosses as numbers, never as a file: rv(nr) (float64, every real parameter, arrays
