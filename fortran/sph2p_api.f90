@@ -1,14 +1,15 @@
 !> sph2p_api: the only module f2py sees (Python module sph2p._core; built with MPI, the same API is
 !> also sph2p._core_mpi, whose advance splits each call over the MPI ranks: docs/mpi.md). Plain
 !> arrays and scalars with iso_c_binding kinds (f2py maps real(dp) dummies to single precision
-!> silently, c_double it maps right); no derived types, no allocatable dummies, subroutines only, explicit shapes with n first.
-!> Every routine that can fail returns ierr (0 ok, 1 case, 2 solver, 3 allocation, 4 I/O) and errmsg;
-!> none stops. The core is stateless between calls: the caller owns the arrays, the time and the step
-!> counter. A case crosses as numbers, never as a file: rv(nr) (float64, every real parameter, arrays
-!> expanded) and iv(ni) (int32: ints, logicals 0/1, options as their codes), laid out by the
-!> RV_* / IV_* constants that tools/gen_params.py generates from python/sph2p/schema.py (sph2p_params).
-!> The caller resolves a case once (resolve: validation, particle counts, automatic values filled into
-!> rv) and passes the resolved arrays to init_particles and every advance.
+!> silently, c_double it maps right); no derived types, no allocatable dummies, subroutines only,
+!> explicit shapes with n first. Every routine that can fail returns ierr (0 ok, 1 case, 2 solver, 3
+!> allocation, 4 I/O) and errmsg; none stops. The core is stateless between calls: the caller owns
+!> the arrays, the time and the step counter. A case crosses as numbers, never as a file: rv(nr)
+!> (float64, every real parameter, arrays expanded) and iv(ni) (int32: ints, logicals 0/1, options
+!> as their codes), laid out by the RV_* / IV_* constants that tools/gen_params.py generates from
+!> python/sph2p/schema.py (sph2p_params). The caller resolves a case once (resolve: validation,
+!> particle counts, automatic values filled into rv) and passes the resolved arrays to
+!> init_particles and every advance.
 module sph2p_api
   use, intrinsic :: iso_c_binding, only: c_double, c_int
   use sph2p_kinds, only: dp, i8, ERR_OK, ERR_CASE, ERR_ALLOC, MSG_LEN, PHASE_WATER, PHASE_AIR, int_str
