@@ -437,3 +437,30 @@ def test_python_under_mpirun_without_mpi4py_or_the_mpi_build_says_what_to_instal
     ours = [ln for ln in r.stderr.splitlines() if ln.startswith("sph2p:")]
     assert len(ours) == 1 and says in ours[0], r.stderr
     assert not out.exists()
+
+
+ONE_RANK_SCRIPT = """
+import sys
+sys.modules["mpi4py"] = None  # any attempt to start MPI would fail
+from sph2p import parallel
+from sph2p.cli import main
+rc = main(["run", "still_water", "--set", "dx=0.05", "t_end=0.02", "scheme=paper", "--no-output",
+           "--quiet", "--threads", "1"])
+assert parallel.world() is None
+sys.exit(rc)
+"""
+
+
+@pytest.mark.parametrize(
+    "launcher",
+    [{}, {"OMPI_COMM_WORLD_SIZE": "1", "OMPI_COMM_WORLD_RANK": "0"}, {"PMI_SIZE": "1"}],
+    ids=["none", "openmpi-1", "pmi-1"],
+)
+def test_one_process_never_starts_mpi(tmp_path, launcher):
+    """Without a launcher, or a launch of one rank (mpirun -n 1, a one-task batch job), sph2p runs
+    the serial core and needs no mpi4py (an optional dependency)."""
+    env = {k: v for k, v in os.environ.items() if k not in ("OMPI_COMM_WORLD_SIZE", "PMIX_RANK",
+                                                           "PMI_SIZE")}  # fmt: skip
+    r = subprocess.run([sys.executable, "-c", ONE_RANK_SCRIPT], capture_output=True, text=True,
+                       timeout=120, env={**env, **launcher}, check=False)  # fmt: skip
+    assert r.returncode == 0, r.stderr

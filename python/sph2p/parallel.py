@@ -29,7 +29,16 @@ from typing import Any, TypeVar
 
 from .errors import CoreNotAvailableError, Sph2pError
 
-__all__ = ["LAUNCH_VARS", "PeerError", "World", "core_mpi", "launch_rank", "launched", "world"]
+__all__ = [
+    "LAUNCH_VARS",
+    "PeerError",
+    "World",
+    "core_mpi",
+    "launch_rank",
+    "launch_size",
+    "launched",
+    "world",
+]
 
 LAUNCH_VARS = ("OMPI_COMM_WORLD_SIZE", "PMIX_RANK", "PMI_SIZE")
 """Environment variables that say a launcher (mpirun/mpiexec of OpenMPI, PMIx, MPICH/Hydra)
@@ -37,6 +46,9 @@ started this process, as ``par_init`` in fortran/sph2p_mpi.f90 reads them."""
 
 RANK_VARS = ("OMPI_COMM_WORLD_RANK", "PMIX_RANK", "PMI_RANK")
 """This process's rank as the launcher gives it (known before MPI starts)."""
+
+SIZE_VARS = ("OMPI_COMM_WORLD_SIZE", "PMI_SIZE")
+"""The number of ranks as the launcher gives it (PMIx alone gives none)."""
 
 T = TypeVar("T")
 
@@ -57,11 +69,20 @@ def launched() -> bool:
 
 def launch_rank() -> int:
     """This process's rank from the launcher's environment (0 when not launched)."""
-    for v in RANK_VARS:
-        text = os.environ.get(v, "")
-        if text.strip().isdigit():
+    return _env_int(RANK_VARS, 0)
+
+
+def launch_size() -> int | None:
+    """The number of ranks from the launcher's environment (None when it does not say)."""
+    return _env_int(SIZE_VARS, None)
+
+
+def _env_int(names: tuple[str, ...], default: int | None) -> int | None:
+    for v in names:
+        text = os.environ.get(v, "").strip()
+        if text.isdigit():
             return int(text)
-    return 0
+    return default
 
 
 class World:
@@ -122,13 +143,14 @@ _WORLD: list[World | None] = []
 def world() -> World | None:
     """The MPI world when this process was launched on more than one rank, else None.
 
-    The first call under a launcher imports mpi4py (which starts MPI); missing mpi4py raises
-    :class:`~sph2p.errors.CoreNotAvailableError` with how to install it.
+    The first call under a launcher of more than one rank imports mpi4py (which starts MPI);
+    missing mpi4py raises :class:`~sph2p.errors.CoreNotAvailableError` with how to install it. A
+    launch of one rank (``mpirun -n 1``, a one-task batch job) is the serial path without mpi4py.
     """
     if _WORLD:
         return _WORLD[0]
     w = None
-    if launched():
+    if launched() and launch_size() != 1:
         try:
             from mpi4py import MPI
         except ImportError as e:
