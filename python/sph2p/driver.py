@@ -160,6 +160,8 @@ class RunStats:
     frames_written: int = 0
     resumed: bool = False
     threads: int = 0
+    ranks: int = 1
+    """MPI ranks the run was split over (``mpirun -n N``; 1 on one process)."""
     profile: dict[str, float] | None = None
     """Seconds per part: the core's parts, ``output`` (Python writing frames), ``other``."""
     info: dict[str, float] = field(default_factory=dict)
@@ -464,6 +466,7 @@ class Simulation:
             frames_written=frames,
             resumed=resumed,
             threads=int(threads),
+            ranks=1 if par is None else par.size,
             profile=prof_d,
             info=dict(self.last_info),
         )
