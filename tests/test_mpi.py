@@ -336,16 +336,20 @@ def test_python_ranks_really_split_the_work(mpi_python, tmp_path):
 
 def test_python_two_ranks_killed_then_resumed_equal_the_uninterrupted_run(mpi_python, tmp_path):
     """mpirun stopped (SIGTERM, forwarded to both ranks) after the first frames are on disk; then
-    `mpirun -n 2 python -m sph2p run --resume` completes the file, and its final frame is the
-    uninterrupted one-process run's, every array bit for bit (the house rule for resume)."""
-    # dx 0.0073 (1,361 particles) to t = 1 s: about 5,500 steps, well over 10 s on 2 busy cores,
-    # and the kill comes after 4 of 101 frames: mpirun forwards SIGTERM about 1 s late (5 more
-    # frames were written here), so a fast machine could finish a much shorter run first
-    args = ["dam_break", "--set", "dx=0.0073", "t_end=1.0", "dt_out=0.01", "scheme=riemann",
-            "integrator=symplectic", "--threads", "1", "--quiet"]  # fmt: skip
+    `mpirun -n 2 python -m sph2p run --resume` continues the file, and its final frame is the
+    uninterrupted one-process run's, every array bit for bit (the house rule for resume).
+
+    The stopped run is long (t_end = 3 s: a minute here, so no machine finishes it before the
+    signal, which OpenMPI's mpirun forwards 1.0 s after it gets it, measured); the resume goes only
+    5 frames further (t_end may change on resume, and frames at k dt_out do not depend on it), and
+    the reference runs to that time: 2 ranks starve when both cores are busy, so the test keeps
+    their steps few."""
+    dt_out = 0.01
+    args = ["dam_break", "--threads", "1", "--quiet", "--set", "dx=0.0073", f"dt_out={dt_out!r}",
+            "scheme=riemann", "integrator=symplectic"]  # fmt: skip
     full, cut = tmp_path / "full.h5", tmp_path / "cut.h5"
     proc = subprocess.Popen(
-        py_run(mpi_python, 2, *args, "-o", str(cut)),
+        py_run(mpi_python, 2, *args, "t_end=3.0", "-o", str(cut)),  # t_end within --set
         stdout=subprocess.DEVNULL,
         stderr=subprocess.DEVNULL,
         env={**os.environ, **MPI_ENV},
@@ -368,13 +372,17 @@ def test_python_two_ranks_killed_then_resumed_equal_the_uninterrupted_run(mpi_py
             proc.kill()
             proc.wait()
     killed = sph2p.open(cut)
-    assert 4 <= len(killed) and killed.last().time < 1.0
-    r = py_call(mpi_python, 2, *args, "-o", str(cut), "--resume")
+    assert 4 <= len(killed) and killed.last().time < 3.0
+    # frame k is at k dt_out (frame 0 at t = 0): 5 frames past the last complete one, the same
+    # float the driver computes for that output time
+    t_end = f"t_end={(len(killed) - 1 + 5) * dt_out!r}"
+    # generous timeouts: they only catch a hang
+    r = py_call(mpi_python, 2, *args, t_end, "-o", str(cut), "--resume", timeout=400)
     assert r.returncode == 0, r.stderr
-    r1 = py_call(mpi_python, 1, *args, "-o", str(full))
+    r1 = py_call(mpi_python, 1, *args, t_end, "-o", str(full), timeout=400)
     assert r1.returncode == 0, r1.stderr
     a, b = sph2p.open(full), sph2p.open(cut)
-    assert len(a) == len(b) == 101
+    assert len(a) == len(b) == len(killed) + 5
     assert_same_state(a.last(), b.last())
 
 
