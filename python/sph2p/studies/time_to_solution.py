@@ -41,6 +41,8 @@ __all__ = ["CHOICES", "LEVELS", "PROBLEMS", "available_choices", "time_to_soluti
 CHOICES: tuple[tuple[str, dict[str, Any]], ...] = (
     ("paper-pc", {"scheme": "paper", "integrator": "predictor_corrector", "cfl": 0.2}),
     ("paper-symplectic", {"scheme": "paper", "integrator": "symplectic", "cfl": 0.3}),
+    ("paper-symplectic-alpha0.02",
+     {"scheme": "paper", "integrator": "symplectic", "cfl": 0.3, "alpha": 0.02}),
     ("paper-symplectic-dual",
      {"scheme": "paper", "integrator": "symplectic", "time_stepping": "dual", "cfl": 0.3}),
     ("riemann-symplectic",
@@ -51,9 +53,12 @@ CHOICES: tuple[tuple[str, dict[str, Any]], ...] = (
       "interface_model": "surface_tension"}),
 )  # fmt: skip
 """The choices compared, one place: (label, case overrides). 'paper-pc' is the paper's scheme and
-integrator (the default before the symplectic step); 'paper-symplectic' is today's default; the
-Riemann choices use one sound speed for both phases (c0_air_factor 0 = automatic = 1) and no
-Grenier term (it is not needed by that scheme)."""
+integrator (the default before the symplectic step); 'paper-symplectic' is today's default;
+'-alpha0.02' lowers the water's artificial viscosity (the front's lag at coarse dx is the
+artificial viscosity's: 1.30 -> 0.99 % at dx 0.03, while the Shepard filter moves it by 0.06
+points and repulsive walls instead of ghosts add 11 points); the Riemann choices use one sound
+speed for both phases (c0_air_factor 0 = automatic = 1) and no Grenier term (it is not needed by
+that scheme)."""
 
 PROBLEMS = ("dam_break", "still_water")
 
