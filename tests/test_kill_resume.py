@@ -4,15 +4,14 @@ counter; particle order inside a step is a pure function of positions and ids)."
 
 from __future__ import annotations
 
-import os
 import signal
 import subprocess
 import sys
-import time
 
 import numpy as np
 import pytest
 import sph2p
+from conftest import stop_after_frames
 
 ARGS = ["still_water", "--set", "dx=0.05", "t_end=0.3", "dt_out=0.02", "--threads", "1", "--quiet"]
 
@@ -28,17 +27,7 @@ def test_sigkill_then_resume_equals_uninterrupted(tmp_path):
 
     cut = tmp_path / "cut.h5"
     proc = subprocess.Popen(cli("run", *ARGS, "-o", str(cut)))
-    deadline = time.time() + 300
-    while time.time() < deadline:  # wait for a few complete frames, then kill without warning
-        time.sleep(0.2)
-        if cut.exists():
-            try:
-                if len(sph2p.open(cut)) >= 4:
-                    break
-            except sph2p.Sph2pError:  # the first frame may be mid-write
-                pass
-    os.kill(proc.pid, signal.SIGKILL)
-    proc.wait(timeout=30)
+    stop_after_frames(proc, cut, 4, signal.SIGKILL, wait=300)  # a few frames, then no warning
     killed = sph2p.open(cut)  # readable up to its last complete frame
     assert 4 <= len(killed) < len(sph2p.open(full))
 

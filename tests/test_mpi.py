@@ -21,12 +21,12 @@ import signal
 import subprocess
 import sys
 import sysconfig
-import time
 from pathlib import Path
 
 import numpy as np
 import pytest
 import sph2p
+from conftest import stop_after_frames
 
 # OpenMPI refuses to start as root (CI containers) without these; --oversubscribe: 2-core machines
 MPI_ENV = {"OMPI_ALLOW_RUN_AS_ROOT": "1", "OMPI_ALLOW_RUN_AS_ROOT_CONFIRM": "1"}
@@ -195,23 +195,7 @@ def test_a_killed_two_rank_run_keeps_its_complete_frames(mpirun, tmp_path):
         stderr=subprocess.DEVNULL,
         env={**os.environ, **MPI_ENV},
     )
-    try:
-        deadline = time.monotonic() + 120
-        while time.monotonic() < deadline and proc.poll() is None:
-            time.sleep(0.1)
-            if cut.exists() and cut.stat().st_size > 0:
-                try:
-                    if len(sph2p.open(cut)) >= 4:
-                        break
-                except sph2p.Sph2pError:  # the header may be mid-write
-                    pass
-        assert proc.poll() is None, "the run finished before it could be stopped"
-        proc.send_signal(signal.SIGTERM)
-        proc.wait(timeout=60)
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-            proc.wait()
+    stop_after_frames(proc, cut, 4, signal.SIGTERM)
     killed = sph2p.open(cut)
     assert 4 <= len(killed) and killed.last().time < over["t_end"]
     short = tmp_path / "short"
@@ -354,23 +338,7 @@ def test_python_two_ranks_killed_then_resumed_equal_the_uninterrupted_run(mpi_py
         stderr=subprocess.DEVNULL,
         env={**os.environ, **MPI_ENV},
     )
-    try:
-        deadline = time.monotonic() + 120
-        while time.monotonic() < deadline and proc.poll() is None:
-            time.sleep(0.1)
-            if cut.exists():
-                try:
-                    if len(sph2p.open(cut)) >= 4:
-                        break
-                except sph2p.Sph2pError:  # the first frame may be mid-write
-                    pass
-        assert proc.poll() is None, "the run finished before it could be stopped"
-        proc.send_signal(signal.SIGTERM)
-        proc.wait(timeout=60)
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-            proc.wait()
+    stop_after_frames(proc, cut, 4, signal.SIGTERM)
     killed = sph2p.open(cut)
     assert 4 <= len(killed) and killed.last().time < 3.0
     # frame k is at k dt_out (frame 0 at t = 0): 5 frames past the last complete one, the same
