@@ -5,6 +5,7 @@ compiled core)."""
 from __future__ import annotations
 
 import math
+import os
 import subprocess
 import sys
 
@@ -440,6 +441,41 @@ def test_readme_block_and_writer(tmp_path):
     with pytest.raises(OutputError):
         write_readme(tmp_path / "bare.md", block)
     assert (tmp_path / "bare.md").read_text() == "no markers\n"  # left as it was
+
+
+def _square(job):  # module level: a spawned worker process imports it
+    return {"value": job["x"] ** 2, "pid": os.getpid()}
+
+
+@pytest.mark.parametrize("jobs", [1, 2])
+def test_run_stream_follow_ups(jobs):
+    # Three "runs" of unit A, one of B; a unit's "study" is made once its last run is in and must
+    # see every run's result; the costliest waiting job goes first (serial: an exact order).
+    from sph2p.studies.runner import run_stream
+
+    runs = [{"unit": "A", "x": 3, "cost": 3.0}, {"unit": "A", "x": 1, "cost": 1.0},
+            {"unit": "B", "x": 2, "cost": 2.0}, {"unit": "A", "x": 4, "cost": 4.0}]  # fmt: skip
+    left = {"A": 3, "B": 1}
+    got: dict[str, list[int]] = {"A": [], "B": []}
+    order: list[tuple[str, int]] = []
+    studies: dict[str, list[int]] = {}
+
+    def arrived(job, res):
+        if job.get("study"):
+            studies[job["unit"]] = sorted(job["seen"])
+            return []
+        order.append((job["unit"], res["value"]))
+        got[job["unit"]].append(res["value"])
+        left[job["unit"]] -= 1
+        if left[job["unit"]] == 0:
+            return [{"unit": job["unit"], "x": 0, "cost": -1.0, "study": True,
+                     "seen": list(got[job["unit"]])}]  # fmt: skip
+        return []
+
+    run_stream(_square, runs, jobs=jobs, cost=lambda j: j["cost"], on_result=arrived)
+    assert studies == {"A": [1, 9, 16], "B": [4]}
+    if jobs == 1:  # costliest first; B's study (cost -1) waits for A's last run (cost 1)
+        assert order == [("A", 16), ("A", 9), ("B", 4), ("A", 1)]
 
 
 def test_progress_eta_and_makespan():

@@ -7,7 +7,8 @@
   :class:`RunRecord` (output path, :class:`sph2p.RunStats`, wall and CPU seconds, load average).
 - :func:`advance_to`: steps a :class:`sph2p.Simulation` to a time in memory (no output), for the
   measurements that sample the state as they go (stress, throughput, accuracy).
-- :func:`run_pool`: a list of such measurements in worker processes.
+- :func:`run_pool`: a list of such measurements in worker processes; :func:`run_stream`: jobs
+  that make further jobs as they finish (a study's figures once its last run is made).
 - :func:`estimate_cpu`: the CPU seconds a run will take (particles x steps of
   :func:`sph2p.resources.run_estimate`, times a cost per particle-step measured per case and
   scheme, :data:`CPU_PER_PARTICLE_STEP`); :func:`makespan`: the wall time of units of work on N
@@ -47,6 +48,7 @@ __all__ = [
     "make_run",
     "makespan",
     "run_pool",
+    "run_stream",
 ]
 
 
@@ -513,3 +515,62 @@ def run_pool(
             if on_result:
                 on_result(k, results[k])
     return results  # type: ignore[return-value]
+
+
+def run_stream(
+    fn: Callable[[Any], dict],
+    items: Sequence[Any],
+    jobs: int = 1,
+    *,
+    cost: Callable[[Any], float],
+    on_result: Callable[[Any, dict], Sequence[Any]],
+    threads: int = 1,
+) -> None:
+    """``fn`` on every item, and on the items each result makes: ``on_result(item, result)``
+    returns further items (e.g. a study's post-processing once its last run is in), which join
+    the queue. At most ``jobs`` run at a time in worker processes; the next one is always the
+    costliest waiting (``cost(item)``), so cheap follow-ups fill the workers that the last long
+    runs leave idle instead of waiting for the whole batch. A worker that dies gives the result
+    ``{'status': 'crashed', 'message': ...}``, never an exception. ``jobs <= 1``: in this
+    process, one after another, in the same order."""
+    import heapq
+    import itertools
+
+    order = itertools.count()  # ties keep the order the items came in
+    queue: list[tuple[float, int, Any]] = []
+
+    def push(new: Iterable[Any]) -> None:
+        for it in new:
+            heapq.heappush(queue, (-float(cost(it)), next(order), it))
+
+    push(items)
+    if jobs <= 1:
+        while queue:
+            it = heapq.heappop(queue)[2]
+            push(on_result(it, fn(it)))
+        return
+    import multiprocessing as mp
+    from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+
+    ctx = mp.get_context("spawn")  # no fork of a process that holds OpenMP threads
+    with ProcessPoolExecutor(
+        max_workers=jobs, mp_context=ctx, initializer=_init_worker, initargs=(threads,)
+    ) as ex:
+        running: dict[Any, Any] = {}
+        while queue or running:
+            while queue and len(running) < jobs:
+                it = heapq.heappop(queue)[2]
+                try:
+                    running[ex.submit(fn, it)] = it
+                except Exception as e:  # noqa: BLE001 - the pool broke (a worker died before)
+                    push(on_result(it, {"status": "crashed", "message": f"{type(e).__name__}: {e}"}))
+            if not running:
+                continue
+            finished, _ = wait(list(running), return_when=FIRST_COMPLETED)
+            for fut in finished:
+                it = running.pop(fut)
+                try:
+                    res = fut.result()
+                except Exception as e:  # noqa: BLE001 - a dead worker: BrokenProcessPool and friends
+                    res = {"status": "crashed", "message": f"{type(e).__name__}: {e}"}
+                push(on_result(it, res))

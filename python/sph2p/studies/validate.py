@@ -33,7 +33,7 @@ from .drop import validate_oscillating_drop, validate_static_drop
 from .hydrostatic import validate_hydrostatic
 from .report import Report, cost_error, log, merge_reports
 from .rising_bubble import validate_bubble_convergence, validate_rising_bubble
-from .runner import IN_MEMORY, Progress, Runner, make_run, makespan, run_pool
+from .runner import IN_MEMORY, Progress, Runner, make_run, makespan, run_stream
 from .still_tank import validate_still_water
 from .viscous import validate_viscous
 
@@ -244,10 +244,10 @@ def run_units(
     """Run the planned ``units`` (:func:`plan`) and their studies; one line per finished run with
     the overall ETA. Returns (case, scheme) -> the unit's report (in ``outdir/case/scheme/``).
 
-    ``jobs = 1``: each study runs its runs as it goes (``threads`` threads). ``jobs > 1``: first
-    every planned run of every unit, the costliest first, ``jobs`` at a time in worker processes
-    (one thread each: the same results as one thread in one process), then each study, which
-    reads those runs instead of running them."""
+    ``jobs = 1``: each study runs its runs as it goes (``threads`` threads). ``jobs > 1``: every
+    planned run of every unit, the costliest first, ``jobs`` at a time in worker processes (one
+    thread each: the same results as one thread in one process), and each study as soon as its
+    last run is in, reading those runs instead of running them (:func:`runner.run_stream`)."""
     jobs = max(1, int(jobs))
     est = {(_unit_name(u["case"], u["scheme"]), r.label): r.estimate["cpu_s"]
            for u in units for r in u["runs"]}  # fmt: skip
@@ -265,52 +265,61 @@ def run_units(
     made: dict[str, dict[str, Any]] = {_unit_name(s["case"], s["scheme"]): {} for s in specs}
     out: dict[tuple[str, str], Report] = {}
     if jobs > 1 and len(items) + len(specs) > 1:
-        # a study that steps its runs in memory (no file to make beforehand) runs whole in the
-        # same pool, from the start, at the cost of its runs: it is often the longest unit
-        early = {_unit_name(u["case"], u["scheme"]): u for u in units
-                 if any(r.output == IN_MEMORY for r in u["runs"])}  # fmt: skip
-        jobs_list: list[dict[str, Any]] = [
-            {"kind": "run", "cost": est.get((it["unit"], it["label"]), 0.0), "item": it}
-            for it in items if it["unit"] not in early
-        ]  # fmt: skip
+        # One pool for everything, the costliest job first: every planned run; a study that steps
+        # its runs in memory (no file to make beforehand) whole, from the start, at the cost of its
+        # runs (it is often the longest unit); and each other study (reading its runs, figures) as
+        # soon as its last run is in, so the studies fill the workers the last long runs leave idle.
         by_unit = {_unit_name(s["case"], s["scheme"]): s for s in specs}
-        jobs_list += [{"kind": "study", "cost": float(u["cpu_s"]), "spec": by_unit[name]}
-                      for name, u in early.items()]  # fmt: skip
-        jobs_list.sort(key=lambda j: -j["cost"])
+        early = {_unit_name(u["case"], u["scheme"]) for u in units
+                 if any(r.output == IN_MEMORY for r in u["runs"])}  # fmt: skip
+        left = {name: 0 for name in by_unit}
+        first: list[dict[str, Any]] = []
+        for it in items:
+            if it["unit"] not in early:
+                left[it["unit"]] += 1
+                first.append({"kind": "run", "cost": est.get((it["unit"], it["label"]), 0.0),
+                              "item": it})  # fmt: skip
+        first += [{"kind": "study", "cost": float(u["cpu_s"]), "spec": by_unit[name]}
+                  for u in units if (name := _unit_name(u["case"], u["scheme"])) in early]  # fmt: skip
 
-        def arrived(k: int, res: Mapping[str, Any]) -> None:
-            job = jobs_list[k]
+        def post(name: str) -> dict[str, Any]:
+            # a study's own cost is its figures and tables: below any run's, so it waits for them
+            return {"kind": "study", "cost": -1.0, "spec": {**by_unit[name], "made": made[name]}}
+
+        first += [post(name) for name, n in left.items() if n == 0 and name not in early]
+
+        def arrived(job: Mapping[str, Any], res: Mapping[str, Any]) -> list[dict[str, Any]]:
             if job["kind"] == "study":
                 spec = job["spec"]
-                unit = _unit_name(spec["case"], spec["scheme"])
                 rep = res.get("report")
                 if rep is None:  # the worker died: the study runs again after the pool
-                    return
+                    return []
                 out[(spec["case"], spec["scheme"])] = rep
-                for r in rep.runs:
-                    prog.done(unit, r.label, r.cpu_s, r.wall_s, r.reused, r.failed)
-                return
+                if "made" not in spec:  # a study that ran its own runs: count them now
+                    unit = _unit_name(spec["case"], spec["scheme"])
+                    for r in rep.runs:
+                        prog.done(unit, r.label, r.cpu_s, r.wall_s, r.reused, r.failed)
+                return []
             it = job["item"]
             rec = res.get("record")
             if rec is None:  # the worker died (a crash of the core): the study runs it again
                 prog.done(it["unit"], it["label"], float("nan"), 0.0, failed=res.get("message"))
-                return
-            made[it["unit"]][Runner.key(it["case"])] = rec
-            prog.done(it["unit"], it["label"], rec.cpu_s, rec.wall_s, rec.reused, rec.failed)
+            else:
+                made[it["unit"]][Runner.key(it["case"])] = rec
+                prog.done(it["unit"], it["label"], rec.cpu_s, rec.wall_s, rec.reused, rec.failed)
+            left[it["unit"]] -= 1
+            return [post(it["unit"])] if left[it["unit"]] == 0 else []
 
         if not quiet:
             extra = f" and {len(early)} studies that run in memory" if early else ""
-            log(f"{len(items) - sum(len(u['cases']) for u in early.values())} runs{extra}, "
-                f"{jobs} at a time (one thread each)")  # fmt: skip
-        run_pool(_pool_job, jobs_list, jobs=jobs, on_result=arrived, threads=1)
-    if jobs > 1 and len(specs) > 1:  # the studies (reading the runs, figures) side by side too
-        rest = [spec for spec in specs if (spec["case"], spec["scheme"]) not in out]
-        posts = [{**spec, "made": made[_unit_name(spec["case"], spec["scheme"])]} for spec in rest]
-        for spec, res in zip(rest, run_pool(_post_unit, posts, jobs=jobs, threads=1), strict=True):
-            rep = res.get("report")
-            if rep is None:  # the worker died: the study once more in this process
-                rep = _run_unit(spec, None, made[_unit_name(spec["case"], spec["scheme"])])
-            out[(spec["case"], spec["scheme"])] = rep
+            log(f"{sum(left.values())} runs{extra}, {jobs} at a time (one thread each), each "
+                "study as soon as its runs are in")  # fmt: skip
+        run_stream(_pool_job, first, jobs=jobs, cost=lambda j: j["cost"], on_result=arrived,
+                   threads=1)  # fmt: skip
+        for spec in specs:  # a study whose worker died: once more in this process
+            if (spec["case"], spec["scheme"]) not in out:
+                out[(spec["case"], spec["scheme"])] = _run_unit(
+                    spec, None, made[_unit_name(spec["case"], spec["scheme"])])
         return {(s["case"], s["scheme"]): out[(s["case"], s["scheme"])] for s in specs}
     for spec in specs:
         unit = _unit_name(spec["case"], spec["scheme"])
@@ -323,7 +332,7 @@ def run_units(
 def _pool_job(job: Mapping[str, Any]) -> dict[str, Any]:
     """One job of :func:`run_units`' pool: a planned run (:func:`make_run`) or a whole study."""
     if job["kind"] == "study":
-        return _post_unit({**job["spec"], "made": {}})
+        return _post_unit({"made": {}, **job["spec"]})
     return make_run({k: v for k, v in job["item"].items() if k != "unit"})
 
 
