@@ -145,3 +145,64 @@ def test_results_do_not_depend_on_when_the_lists_are_rebuilt(scheme):
     # summation-order round-off grows to ~1e-15 (rho) and ~1e-13 (u) of the field in 60 steps
     for k, tol in (("rho", 1e-12), ("u", 1e-10), ("x", 1e-12)):
         assert np.max(np.abs(a[k] - b[k])) <= tol * np.max(np.abs(a[k])), k
+
+
+def test_thread_governor_follows_the_faster_setting():
+    """The governor's rule on given call times: two threads twice as fast (a quiet machine) stay,
+    probing one thread ever more rarely; one thread faster (a busy machine) takes over at the
+    first probe and keeps it."""
+    from sph2p.resources import ThreadGovernor
+
+    def drive(gov, seconds_per_step, calls):
+        used = []
+        for _ in range(calls):
+            k = gov.threads()
+            used.append(k)
+            gov.record(k, seconds_per_step[k] * 1000, 1000, full=True)
+        return used
+
+    quiet = ThreadGovernor(2)
+    used = drive(quiet, {1: 2.0, 2: 1.0}, 300)
+    assert quiet.current == 2 and quiet.switches == 0
+    # probes after 3, then 8, 16, 32, 64, 64 ... calls: few calls on one thread
+    assert 3 <= used.count(1) <= 8, used.count(1)
+    assert used[:4] == [2, 2, 2, 1]
+    busy = ThreadGovernor(2)
+    used = drive(busy, {1: 1.0, 2: 1.3}, 300)
+    assert busy.current == 1 and busy.switches == 1
+    assert used[3:10] == [1] * 7 and 3 <= used.count(2) <= 10
+    assert 1.0 < busy.mean_threads() < 1.04
+    # within the margin (5 %): no switch on noise
+    even = ThreadGovernor(2)
+    drive(even, {1: 0.97, 2: 1.0}, 100)
+    assert even.switches == 0
+    # one thread asked for, or the governor off: always the request
+    assert set(drive(ThreadGovernor(1), {1: 1.0}, 20)) == {1}
+    assert set(drive(ThreadGovernor(2, enabled=False), {1: 1.0, 2: 9.0}, 20)) == {2}
+    # a call cut short (an output time) is not measured
+    g = ThreadGovernor(2)
+    for _ in range(10):
+        g.record(g.threads(), 5.0, 1000, full=False)
+    assert g.calls == 0 and g.threads() == 2
+
+
+def test_run_switching_threads_equals_fixed_threads():
+    """A run whose governor changes the thread count between calls (forced here by short
+    intervals) ends bit for bit where a run on one fixed thread does: the loops are gathers in
+    a fixed order."""
+    from sph2p.resources import ThreadGovernor
+
+    case = sph2p.Case.load("still_water").set(dx=0.05, t_end=0.03, dt_out=0.03)
+    a = sph2p.Simulation(case)
+    a.run(progress=False, threads=1, chunk_steps=10, adapt_threads=False)
+    old = ThreadGovernor.FIRST_PROBE, ThreadGovernor.INTERVAL, ThreadGovernor.MAX_INTERVAL
+    try:
+        ThreadGovernor.FIRST_PROBE, ThreadGovernor.INTERVAL, ThreadGovernor.MAX_INTERVAL = 1, 1, 1
+        b = sph2p.Simulation(case)
+        stats = b.run(progress=False, threads=2, chunk_steps=10)
+    finally:
+        ThreadGovernor.FIRST_PROBE, ThreadGovernor.INTERVAL, ThreadGovernor.MAX_INTERVAL = old
+    assert 1.0 < stats.threads_mean < 2.0  # both counts were used
+    assert a.step == b.step
+    for k in ("x", "y", "u", "v", "rho", "p"):
+        np.testing.assert_array_equal(a.arrays[k], b.arrays[k])

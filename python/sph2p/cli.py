@@ -168,6 +168,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
             resume=args.resume,
             profile=args.profile or args.json,
             overwrite=args.overwrite,
+            adapt_threads=not args.fixed_threads,
         )
     if args.json:
         d = stats.to_dict()
@@ -323,6 +324,12 @@ def build_parser() -> argparse.ArgumentParser:
     _add_set(p)
     p.add_argument(
         "--threads", type=int, default=0, metavar="N", help="OpenMP threads (0 = all; at most 256)"
+    )
+    p.add_argument(
+        "--fixed-threads",
+        action="store_true",
+        help="exactly --threads on every call (default: one thread while more are measured to be "
+        "slower, e.g. with another process on the cores; the results are the same bit for bit)",
     )
     p.add_argument("--json", action="store_true", help="print one JSON object with the run stats")
     p.add_argument("--quiet", "-q", action="store_true", help="no progress bar or messages")

@@ -160,6 +160,12 @@ class RunStats:
     frames_written: int = 0
     resumed: bool = False
     threads: int = 0
+    """Threads asked for (0 = the OpenMP default)."""
+    threads_mean: float = 0.0
+    """Threads used, averaged over the particle-steps: below the request where the run dropped
+    to one thread (:class:`~sph2p.resources.ThreadGovernor`)."""
+    thread_switches: int = 0
+    """How often the run changed between the requested threads and one."""
     ranks: int = 1
     """MPI ranks the run was split over (``mpirun -n N``; 1 on one process)."""
     profile: dict[str, float] | None = None
@@ -320,6 +326,7 @@ class Simulation:
         profile: bool = False,
         chunk_steps: int | None = None,
         overwrite: bool = False,
+        adapt_threads: bool = True,
     ) -> RunStats:
         """Run to ``t_end``, writing frames to ``output`` (HDF5, plus ``.xmf``) if given.
 
@@ -327,7 +334,11 @@ class Simulation:
         ----------
         output : path of the ``.h5`` file (None: nothing written).
         progress : show a progress bar on stderr (simulated time, steps, ETA).
-        threads : OpenMP threads (0 = the core's default).
+        threads : OpenMP threads (0 = the core's default: OMP_NUM_THREADS, else every core).
+        adapt_threads : drop to one thread while more are measured not to pay, call by call
+            (:class:`~sph2p.resources.ThreadGovernor`; a busy machine, a small case); the results
+            are the same bit for bit, only the run time changes. False: ``threads`` on every call.
+            Off under MPI.
         resume : continue an existing ``output`` from its last complete frame (same case); a
             missing file starts afresh; a finished one returns at once.
         profile : return seconds per part in :attr:`RunStats.profile`.
@@ -362,12 +373,16 @@ class Simulation:
             # every rank's
             writer = create() if self._par is None else self._par.share(create)
         try:
-            return self._run(writer, output, progress, threads, resume, profile, chunk_steps)
+            return self._run(writer, output, progress, threads, resume, profile, chunk_steps,
+                             adapt_threads)
         finally:
             if writer is not None:
                 writer.close()  # the output's lock, on every exit path
 
-    def _run(self, writer, output, progress, threads, resume, profile, chunk_steps) -> RunStats:
+    def _run(self, writer, output, progress, threads, resume, profile, chunk_steps,
+             adapt_threads=True) -> RunStats:  # fmt: skip
+        from .resources import ThreadGovernor
+
         t0 = _time.perf_counter()
         p = self.case.params
         targets = output_times(p["t_end"], p["dt_out"])
@@ -426,14 +441,19 @@ class Simulation:
         shown = progress and (par is None or par.root)
         bar = _Progress(p["t_end"], self.t, enabled=shown, label=self.case.name)
         chunk = int(chunk_steps) if chunk_steps else default_chunk(self.n)
+        gov = ThreadGovernor(threads, enabled=adapt_threads and par is None)
         try:
             for t_stop in pending:
                 while self.t < t_stop:
+                    nt = gov.threads() if gov.enabled else threads
+                    tc = _time.perf_counter()
                     try:
-                        out = self.advance(t_stop, chunk, threads)
+                        out = self.advance(t_stop, chunk, nt)
                     except SolverError as e:
                         write(failed=e.message)
                         raise
+                    gov.record(nt, _time.perf_counter() - tc, self.n * out["taken"],
+                               out["taken"] >= chunk)  # fmt: skip
                     prof += out["prof"][: len(PROFILE_PARTS)]
                     if out["taken"] <= 0 and self.t < t_stop:
                         raise SolverError(
@@ -466,6 +486,8 @@ class Simulation:
             frames_written=frames,
             resumed=resumed,
             threads=int(threads),
+            threads_mean=gov.mean_threads() if gov.enabled else float(gov.requested),
+            thread_switches=gov.switches,
             ranks=1 if par is None else par.size,
             profile=prof_d,
             info=dict(self.last_info),

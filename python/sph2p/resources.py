@@ -14,7 +14,9 @@ dt = cfl h / c, c the largest sound speed, c0 = c0_factor sqrt(g H) when automat
 run above :data:`LARGE_PARTICLES` particles or :data:`LARGE_SECONDS` of estimated time.
 
 Threads: :func:`check_threads` bounds ``--threads`` by :func:`max_threads` (256, or 4 x the cores
-if that is more); the standalone solver applies the same cap.
+if that is more); the standalone solver applies the same cap. :class:`ThreadGovernor` drops a run
+to one thread while more do not pay (another process on the cores, a small case), measured call by
+call; the results are bitwise the same on any thread count, so only the run time changes.
 """
 
 from __future__ import annotations
@@ -30,6 +32,7 @@ __all__ = [
     "LARGE_PARTICLES",
     "LARGE_SECONDS",
     "PARTICLE_STEPS_PER_S_PER_THREAD",
+    "ThreadGovernor",
     "available_memory",
     "check_memory",
     "check_threads",
@@ -126,6 +129,87 @@ def check_threads(threads: Any, *, what: str = "--threads") -> int:
 
 def _threads_used(threads: int) -> int:
     return threads if threads > 0 else _cores()
+
+
+def _threads_default() -> int:
+    """The OpenMP runtime's count for ``threads = 0``: OMP_NUM_THREADS (its first entry) if set,
+    else the cores."""
+    first = os.environ.get("OMP_NUM_THREADS", "").split(",")[0].strip()
+    return int(first) if first.isdigit() and int(first) > 0 else _cores()
+
+
+class ThreadGovernor:
+    """The thread count of each core call of a run: the requested ``threads`` unless one thread is
+    measured to be faster, call by call.
+
+    A run's core calls are alike (the same steps per call, each with its own neighbour build), so
+    their wall seconds per particle-step compare the two settings directly. The governor runs on
+    the requested count, and now and then gives one call to the other setting (a probe): the first
+    after :attr:`FIRST_PROBE` measured calls, then every :attr:`INTERVAL` calls, the interval
+    doubling up to :attr:`MAX_INTERVAL` while the choice stands. It switches when the other
+    setting's rate beats the median of the current one's last three by :attr:`MARGIN`. Measured
+    (2 cores, a 2,900-particle two-phase tank): with a busy process on one core, 2 threads took
+    1.23x the 1-thread time (passive waiting); quiet, 2 threads are 1.1-1.9x faster. A probe on a
+    quiet machine costs one call at the slower setting: about 1/64 of the run at most.
+
+    Only full-length calls are measured (a call cut short by an output time carries the same list
+    build over fewer steps). ``enabled = False`` or one requested thread: always the request.
+    """
+
+    FIRST_PROBE = 3
+    INTERVAL = 8
+    MAX_INTERVAL = 64
+    MARGIN = 0.05
+
+    def __init__(self, threads: int, *, enabled: bool = True):
+        self.requested = _threads_default() if int(threads) <= 0 else int(threads)
+        self.enabled = bool(enabled) and self.requested > 1
+        self.current = self.requested
+        self.rates: dict[int, list[float]] = {}
+        self.calls = 0  # measured calls
+        self.interval = self.INTERVAL
+        self.next_probe = self.FIRST_PROBE
+        self.switches = 0
+        self.steps_on: dict[int, int] = {}
+
+    def other(self) -> int:
+        return 1 if self.current != 1 else self.requested
+
+    def threads(self) -> int:
+        """The thread count for the next call."""
+        if not self.enabled:
+            return self.requested
+        return self.other() if self.calls >= self.next_probe else self.current
+
+    def record(self, threads: int, wall_s: float, particle_steps: int, full: bool) -> None:
+        """A finished call: ``threads`` used, its wall seconds, particles x steps, and whether it
+        made its full number of steps."""
+        self.steps_on[threads] = self.steps_on.get(threads, 0) + int(particle_steps)
+        if not self.enabled or not full or particle_steps <= 0 or not wall_s > 0:
+            return
+        rate = wall_s / particle_steps
+        self.rates.setdefault(threads, []).append(rate)
+        del self.rates[threads][:-3]
+        if threads == self.current:
+            self.calls += 1
+            return
+        # a probe: switch if the other setting beats the current one's recent median
+        mine = sorted(self.rates.get(self.current, []))
+        if mine and rate < (1.0 - self.MARGIN) * mine[len(mine) // 2]:
+            self.current = threads
+            self.switches += 1
+            self.interval = self.INTERVAL
+        else:
+            self.interval = min(2 * self.interval, self.MAX_INTERVAL)
+        self.calls = 0
+        self.next_probe = self.interval
+
+    def mean_threads(self) -> float:
+        """Threads averaged over the particle-steps of the run so far."""
+        total = sum(self.steps_on.values())
+        if total == 0:
+            return float(self.requested)
+        return sum(k * v for k, v in self.steps_on.items()) / total
 
 
 # ----------------------------------------------------------------------------- memory
