@@ -107,9 +107,12 @@ contains
     type(model_t), intent(in) :: m
     type(state_t), intent(inout) :: s
     integer :: v
-    ! variant: 1 + kernel (0 Wendland, 1 cubic) + 2 periodic + 4 transport velocity
+    ! variant: 1 + kernel (0 Wendland, 1 cubic) + 2 periodic + 4 transport velocity; variant 1 of a
+    ! scene with no option of the pair loop on runs the plain loop (no option code compiled in)
     v = 1 + merge(1, 0, m%kern == KERNEL_CUBIC) + merge(2, 0, m%periodic) + merge(4, 0, m%tvf)
-    if (m%scheme == SCHEME_RIEMANN) then
+    if (m%scheme == SCHEME_RIEMANN .and. v == 1 .and. plain_scene(m)) then
+      call riemann_plain_wendland(m, s)
+    else if (m%scheme == SCHEME_RIEMANN) then
       select case (v)
       case (1); call riemann_wendland(m, s)
       case (2); call riemann_cubic(m, s)
@@ -120,6 +123,8 @@ contains
       case (7); call riemann_tv_wendland_per(m, s)
       case default; call riemann_tv_cubic_per(m, s)
       end select
+    else if (v == 1 .and. plain_scene(m)) then
+      call forces_plain_wendland(m, s)
     else
       select case (v)
       case (1); call forces_wendland(m, s)
@@ -133,6 +138,14 @@ contains
       end select
     end if
   end subroutine fluid_forces
+
+  !> No option of the pair loop is on (surface tension, the interface term, laminar viscosity, XSPH,
+  !> delta-SPH, the concentration): the plain variant, compiled without them, serves the scene.
+  pure logical function plain_scene(m)
+    type(model_t), intent(in) :: m
+    plain_scene = .not. (m%st_on .or. m%grenier_on .or. m%laminar .or. m%xsph_on .or. m%delta_on &
+                         .or. m%conc_on)
+  end function plain_scene
 
   !> Density rate drho (kg/m^3/s) and dconc (1/s) alone, at the current state (symplectic drift).
   !> The caller provides s%cs and s%vol of the current density (and, for scheme 'paper', its copies
@@ -203,10 +216,19 @@ contains
     include 'sph2p_continuity_body.inc'
   end subroutine continuity_cubic_per
 
+  subroutine forces_plain_wendland(m, s)
+    use sph2p_kernel, only: kfac => wendland_fac, kw => wendland_w
+    use sph2p_model, only: px => pd_plain, py => pd_plain
+    logical, parameter :: tv = .false.  ! transport velocity off
+    logical, parameter :: general = .false.  ! none of the options (plain_scene)
+    include 'sph2p_forces_paper.inc'
+  end subroutine forces_plain_wendland
+
   subroutine forces_wendland(m, s)
     use sph2p_kernel, only: kfac => wendland_fac, kw => wendland_w
     use sph2p_model, only: px => pd_plain, py => pd_plain
     logical, parameter :: tv = .false.  ! transport velocity off
+    logical, parameter :: general = .true.  ! every option
     include 'sph2p_forces_paper.inc'
   end subroutine forces_wendland
 
@@ -214,6 +236,7 @@ contains
     use sph2p_kernel, only: kfac => wendland_fac, kw => wendland_w
     use sph2p_model, only: px => pd_plain, py => pd_plain
     logical, parameter :: tv = .true.  ! transport velocity on
+    logical, parameter :: general = .true.  ! every option
     include 'sph2p_forces_paper.inc'
   end subroutine forces_tv_wendland
 
@@ -221,6 +244,7 @@ contains
     use sph2p_kernel, only: kfac => cubic_fac, kw => cubic_w
     use sph2p_model, only: px => pd_plain, py => pd_plain
     logical, parameter :: tv = .false.  ! transport velocity off
+    logical, parameter :: general = .true.  ! every option
     include 'sph2p_forces_paper.inc'
   end subroutine forces_cubic
 
@@ -228,6 +252,7 @@ contains
     use sph2p_kernel, only: kfac => cubic_fac, kw => cubic_w
     use sph2p_model, only: px => pd_plain, py => pd_plain
     logical, parameter :: tv = .true.  ! transport velocity on
+    logical, parameter :: general = .true.  ! every option
     include 'sph2p_forces_paper.inc'
   end subroutine forces_tv_cubic
 
@@ -235,6 +260,7 @@ contains
     use sph2p_kernel, only: kfac => wendland_fac, kw => wendland_w
     use sph2p_model, only: px => pdx_periodic, py => pdy_periodic
     logical, parameter :: tv = .false.  ! transport velocity off
+    logical, parameter :: general = .true.  ! every option
     include 'sph2p_forces_paper.inc'
   end subroutine forces_wendland_per
 
@@ -242,6 +268,7 @@ contains
     use sph2p_kernel, only: kfac => wendland_fac, kw => wendland_w
     use sph2p_model, only: px => pdx_periodic, py => pdy_periodic
     logical, parameter :: tv = .true.  ! transport velocity on
+    logical, parameter :: general = .true.  ! every option
     include 'sph2p_forces_paper.inc'
   end subroutine forces_tv_wendland_per
 
@@ -249,6 +276,7 @@ contains
     use sph2p_kernel, only: kfac => cubic_fac, kw => cubic_w
     use sph2p_model, only: px => pdx_periodic, py => pdy_periodic
     logical, parameter :: tv = .false.  ! transport velocity off
+    logical, parameter :: general = .true.  ! every option
     include 'sph2p_forces_paper.inc'
   end subroutine forces_cubic_per
 
@@ -256,6 +284,7 @@ contains
     use sph2p_kernel, only: kfac => cubic_fac, kw => cubic_w
     use sph2p_model, only: px => pdx_periodic, py => pdy_periodic
     logical, parameter :: tv = .true.  ! transport velocity on
+    logical, parameter :: general = .true.  ! every option
     include 'sph2p_forces_paper.inc'
   end subroutine forces_tv_cubic_per
 
@@ -283,10 +312,19 @@ contains
     include 'sph2p_continuity_riemann.inc'
   end subroutine continuity_riemann_cubic_per
 
+  subroutine riemann_plain_wendland(m, s)
+    use sph2p_kernel, only: kfac => wendland_fac, kw => wendland_w
+    use sph2p_model, only: px => pd_plain, py => pd_plain
+    logical, parameter :: tv = .false.  ! transport velocity off
+    logical, parameter :: general = .false.  ! none of the options (plain_scene)
+    include 'sph2p_forces_riemann.inc'
+  end subroutine riemann_plain_wendland
+
   subroutine riemann_wendland(m, s)
     use sph2p_kernel, only: kfac => wendland_fac, kw => wendland_w
     use sph2p_model, only: px => pd_plain, py => pd_plain
     logical, parameter :: tv = .false.  ! transport velocity off
+    logical, parameter :: general = .true.  ! every option
     include 'sph2p_forces_riemann.inc'
   end subroutine riemann_wendland
 
@@ -294,6 +332,7 @@ contains
     use sph2p_kernel, only: kfac => wendland_fac, kw => wendland_w
     use sph2p_model, only: px => pd_plain, py => pd_plain
     logical, parameter :: tv = .true.  ! transport velocity on
+    logical, parameter :: general = .true.  ! every option
     include 'sph2p_forces_riemann.inc'
   end subroutine riemann_tv_wendland
 
@@ -301,6 +340,7 @@ contains
     use sph2p_kernel, only: kfac => cubic_fac, kw => cubic_w
     use sph2p_model, only: px => pd_plain, py => pd_plain
     logical, parameter :: tv = .false.  ! transport velocity off
+    logical, parameter :: general = .true.  ! every option
     include 'sph2p_forces_riemann.inc'
   end subroutine riemann_cubic
 
@@ -308,6 +348,7 @@ contains
     use sph2p_kernel, only: kfac => cubic_fac, kw => cubic_w
     use sph2p_model, only: px => pd_plain, py => pd_plain
     logical, parameter :: tv = .true.  ! transport velocity on
+    logical, parameter :: general = .true.  ! every option
     include 'sph2p_forces_riemann.inc'
   end subroutine riemann_tv_cubic
 
@@ -315,6 +356,7 @@ contains
     use sph2p_kernel, only: kfac => wendland_fac, kw => wendland_w
     use sph2p_model, only: px => pdx_periodic, py => pdy_periodic
     logical, parameter :: tv = .false.  ! transport velocity off
+    logical, parameter :: general = .true.  ! every option
     include 'sph2p_forces_riemann.inc'
   end subroutine riemann_wendland_per
 
@@ -322,6 +364,7 @@ contains
     use sph2p_kernel, only: kfac => wendland_fac, kw => wendland_w
     use sph2p_model, only: px => pdx_periodic, py => pdy_periodic
     logical, parameter :: tv = .true.  ! transport velocity on
+    logical, parameter :: general = .true.  ! every option
     include 'sph2p_forces_riemann.inc'
   end subroutine riemann_tv_wendland_per
 
@@ -329,6 +372,7 @@ contains
     use sph2p_kernel, only: kfac => cubic_fac, kw => cubic_w
     use sph2p_model, only: px => pdx_periodic, py => pdy_periodic
     logical, parameter :: tv = .false.  ! transport velocity off
+    logical, parameter :: general = .true.  ! every option
     include 'sph2p_forces_riemann.inc'
   end subroutine riemann_cubic_per
 
@@ -336,6 +380,7 @@ contains
     use sph2p_kernel, only: kfac => cubic_fac, kw => cubic_w
     use sph2p_model, only: px => pdx_periodic, py => pdy_periodic
     logical, parameter :: tv = .true.  ! transport velocity on
+    logical, parameter :: general = .true.  ! every option
     include 'sph2p_forces_riemann.inc'
   end subroutine riemann_tv_cubic_per
 end module sph2p_forces

@@ -1,6 +1,8 @@
 ! Body of the scheme = 'paper' evaluation (sph2p_forces), compiled once per kernel: the including
 ! subroutine renames the kernel's (dW/dr)/r and W functions to kfac and kw, and the pair displacement
-! functions to px, py (plain, or minimum image on periodic axes).
+! functions to px, py (plain, or minimum image on periodic axes), and sets two named constants: tv
+! (transport velocity) and general (.false.: the plain variant, compiled without surface tension,
+! the interface term, laminar viscosity, XSPH, delta-SPH and the concentration).
 type(model_t), intent(in) :: m
 type(state_t), intent(inout) :: s
 integer :: i, j, k, phi
@@ -37,7 +39,7 @@ do i = 1, s%nf
   ddi = 0; rhohi = m%rho_h(phi); dcoef = m%delta_coef(phi)
   nvi = .false.
   bgx = 0; bgy = 0; vi2 = s%vol(i)**2
-  if (st) then
+  if (general .and. st) then
     nvi = s%nvalid(i); nhxi = s%nhx(i); nhyi = s%nhy(i)
     if (nvi) kd = s%vol(i)*m%w0
   end if
@@ -59,7 +61,7 @@ do i = 1, s%nf
     volj = s%vol(j)
     dri = dri + volj*vdr*fac
     pt = psi + s%p(j)
-    if (gren) then
+    if (general .and. gren) then
       if (s%phase(j) /= phi) pt = pt + epsf*(pabs + abs(s%p(j)))
     end if
     pt = volj*pt*fac
@@ -75,22 +77,22 @@ do i = 1, s%nf
       pt = -mj*m%alpha_pair(phi, s%phase(j))*(ci + s%cs(j))*mu/(rhoi + rhoj)*fac
       svx = svx + pt*dxij; svy = svy + pt*dyij
     end if
-    if (lam) then
+    if (general .and. lam) then
       rhoj = s%rho(j); mj = s%mass(j)
       vf = mj*(mui + m%mu(s%phase(j)))*fac*r2/(rhoi*rhoj*(r2 + eta2))
       svx = svx - vf*vx; svy = svy - vf*vy
     end if
-    if (xs) then
+    if (general .and. xs) then
       if (s%phase(j) == phi) then
         w = kw(sqrt(r2)*hinv, ak)*s%mass(j)*2.0_dp/(rhoi + s%rho(j))
         xsx = xsx - w*vx; xsy = xsy - w*vy
       end if
     end if
-    if (dd) then
+    if (general .and. dd) then
       ! delta-SPH density diffusion, same-phase pairs, less the hydrostatic difference
       if (s%phase(j) == phi) ddi = ddi - (s%rho(j) - rhoi - rhohi*dyij)*volj*fac*r2/(r2 + eta2)
     end if
-    if (cc) dci = dci + (diffi + m%diff(s%phase(j)))*(conci - s%conc(j))*fac*r2/(r2 + eta2)
+    if (general .and. cc) dci = dci + (diffi + m%diff(s%phase(j)))*(conci - s%conc(j))*fac*r2/(r2 + eta2)
     if (nvi) then
       if (s%nvalid(j)) then
         kn = kn + volj*fac*((s%nhx(j) - nhxi)*dxij + (s%nhy(j) - nhyi)*dyij)
@@ -141,7 +143,7 @@ do i = 1, s%nf
         w2 = (vi2 + m%vol0*m%vol0)*fac
         bgx = bgx + w2*dxij; bgy = bgy + w2*dyij
       end if
-      if (noslip) then
+      if (general .and. noslip) then
         ! no-slip wall for the laminar term (Morris, Fox & Zhu 1997): the ghost moves with
         ! U_w - (d_k/d_i) (v_i - U_w), so the velocity is the wall's U_w on the wall line;
         ! v_ik = beta (v_i - U_w), beta <= 1.5; U_w = (lid_velocity, 0) behind the top wall
@@ -157,8 +159,8 @@ do i = 1, s%nf
     call wall_repulsive(m, s, i, fx, fy)
   end if
   s%ax(i) = fx + m%fbx; s%ay(i) = fy - grav + m%fby; s%drho(i) = rhoi*dri + dcoef*ddi; s%mumax(i) = mumx
-  if (cc) s%dconc(i) = m%vol0*dci
-  if (xs) then
+  if (general .and. cc) s%dconc(i) = m%vol0*dci
+  if (general .and. xs) then
     s%xv(i) = m%xsph*xsx; s%yv(i) = m%xsph*xsy
   end if
   if (tv) then

@@ -1,7 +1,7 @@
 ! Body of the scheme = 'riemann' evaluation (sph2p_forces), compiled once per kernel and periodicity:
 ! the including subroutine renames the kernel's (dW/dr)/r and W functions to kfac and kw, and the
-! pair displacement functions to px, py. The formulas are in the
-! header of sph2p_forces.
+! pair displacement functions to px, py, and sets tv and general as for sph2p_forces_paper.inc. The
+! formulas are in the header of sph2p_forces.
 type(model_t), intent(in) :: m
 type(state_t), intent(inout) :: s
 integer :: i, j, k, phi
@@ -39,7 +39,7 @@ do i = 1, s%nf
   dci = 0; conci = s%conc(i); diffi = m%diff(phi)
   nvi = .false.
   bgx = 0; bgy = 0; vi2 = s%vol(i)**2
-  if (st) then
+  if (general .and. st) then
     nvi = s%nvalid(i); nhxi = s%nhx(i); nhyi = s%nhy(i)
     if (nvi) kd = s%vol(i)*m%w0
   end if
@@ -67,7 +67,7 @@ do i = 1, s%nf
     pt = 2.0_dp*(zj*pl + zi*pr + zi*zj*du*beta)/zs
     ! (v_i - v*).e_ij W' = (Z_j v_ij.e_ij + p_L - p_R) W'/(Z_i + Z_j), with W' e_ij = fac r_ij
     dri = dri + volj*fac*(zj*vdr + (pl - pr)*r)/zs
-    if (gren) then
+    if (general .and. gren) then
       if (s%phase(j) /= phi) pt = pt + epsf*(pabs + abs(pj))
     end if
     pt = volj*pt*fac
@@ -76,18 +76,18 @@ do i = 1, s%nf
       w2 = (vi2 + volj*volj)*fac
       bgx = bgx + w2*dxij; bgy = bgy + w2*dyij
     end if
-    if (lam) then
+    if (general .and. lam) then
       mj = s%mass(j)
       vf = mj*(mui + m%mu(s%phase(j)))*fac*r2/(rhoi*rhoj*(r2 + eta2))
       svx = svx - vf*vx; svy = svy - vf*vy
     end if
-    if (xs) then
+    if (general .and. xs) then
       if (s%phase(j) == phi) then
         w = kw(q, ak)*s%mass(j)*2.0_dp/(rhoi + rhoj)
         xsx = xsx - w*vx; xsy = xsy - w*vy
       end if
     end if
-    if (cc) dci = dci + (diffi + m%diff(s%phase(j)))*(conci - s%conc(j))*fac*r2/(r2 + eta2)
+    if (general .and. cc) dci = dci + (diffi + m%diff(s%phase(j)))*(conci - s%conc(j))*fac*r2/(r2 + eta2)
     if (nvi) then
       if (s%nvalid(j)) then
         kn = kn + volj*fac*((s%nhx(j) - nhxi)*dxij + (s%nhy(j) - nhyi)*dyij)
@@ -141,7 +141,7 @@ do i = 1, s%nf
         w2 = (vi2 + m%vol0*m%vol0)*fac
         bgx = bgx + w2*dxij; bgy = bgy + w2*dyij
       end if
-      if (noslip) then
+      if (general .and. noslip) then
         ! no-slip wall for the laminar term, as in the paper body (Morris, Fox & Zhu 1997):
         ! v_ik = bw (v_i - U_w), bw = 1 + d_k/d_i <= 1.5, U_w = (lid_velocity, 0) behind the lid
         di = max(s%gnx(j)*xi + s%gny(j)*yi - s%gc(j), 1.0e-3_dp*m%dx)
@@ -156,8 +156,8 @@ do i = 1, s%nf
   end if
   s%ax(i) = fx + m%fbx; s%ay(i) = fy - grav + m%fby; s%drho(i) = 2.0_dp*rhoi*dri
   s%mumax(i) = sqrt(ui*ui + vi*vi)
-  if (cc) s%dconc(i) = m%vol0*dci
-  if (xs) then
+  if (general .and. cc) s%dconc(i) = m%vol0*dci
+  if (general .and. xs) then
     s%xv(i) = m%xsph*xsx; s%yv(i) = m%xsph*xsy
   end if
   if (tv) then

@@ -206,3 +206,19 @@ def test_run_switching_threads_equals_fixed_threads():
     assert a.step == b.step
     for k in ("x", "y", "u", "v", "rho", "p"):
         np.testing.assert_array_equal(a.arrays[k], b.arrays[k])
+
+
+@pytest.mark.parametrize("scheme", ["paper", "riemann"])
+def test_plain_pair_loop_equals_the_general_one(scheme):
+    """A scene with no option of the pair loop on runs the plain variant (compiled without them);
+    the same scene carrying a passive concentration runs the general one. The concentration does
+    not act on the flow, and the compiler keeps the order of every floating-point operation, so the
+    flow must agree bit for bit."""
+    base = sph2p.Case.load("dam_break_bench").set(dx=0.08, t_end=0.05, scheme=scheme)
+    plain = sph2p.Simulation(base)
+    plain.advance(0.05, max_steps=100000, threads=1)
+    general = sph2p.Simulation(base.copy().set(concentration=True))
+    general.advance(0.05, max_steps=100000, threads=1)
+    assert plain.step == general.step > 10
+    for k in ("x", "y", "u", "v", "rho", "p"):
+        np.testing.assert_array_equal(plain.arrays[k], general.arrays[k])
