@@ -171,7 +171,13 @@ def test_run_json(tmp_path):
         assert key in stats
     assert stats["t_end"] == 0.04 and stats["output"] == str(out)
     assert stats["n_steps"] > 0 and stats["particle_steps_per_s"] > 0
+    assert stats["threads"] == 1 and stats["threads_mean"] == 1.0  # one thread asked: no governor
     assert out.with_suffix(".xmf").is_file()
+    fixed = [*SMALL[:-1], "2", "--fixed-threads"]  # two threads on every call, as asked
+    r = cli("run", TINY, "--no-output", *fixed, "--json")
+    assert r.returncode == 0, r.stderr
+    stats = json.loads(r.stdout)
+    assert stats["threads_mean"] == 2.0 and stats["thread_switches"] == 0
     r = cli("run", TINY, "-o", str(out), *SMALL, "--quiet", "--profile", "--overwrite")
     assert r.returncode == 0 and "forces" in r.stdout
     r = cli("run", TINY, "-o", str(out), *SMALL, "--quiet", "--resume", "--json")

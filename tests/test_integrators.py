@@ -164,13 +164,13 @@ def test_thread_governor_follows_the_faster_setting():
     quiet = ThreadGovernor(2)
     used = drive(quiet, {1: 2.0, 2: 1.0}, 300)
     assert quiet.current == 2 and quiet.switches == 0
-    # probes after 3, then 8, 16, 32, 64, 64 ... calls: few calls on one thread
+    # a warm-up call, then probes after 1, 8, 16, 32, 64, 64 ... calls: few calls on one thread
     assert 3 <= used.count(1) <= 8, used.count(1)
-    assert used[:4] == [2, 2, 2, 1]
+    assert used[:5] == [2, 2, 1, 2, 2]
     busy = ThreadGovernor(2)
     used = drive(busy, {1: 1.0, 2: 1.3}, 300)
     assert busy.current == 1 and busy.switches == 1
-    assert used[3:10] == [1] * 7 and 3 <= used.count(2) <= 10
+    assert used[:3] == [2, 2, 1] and used[3:10] == [1] * 7 and 3 <= used.count(2) <= 10
     assert 1.0 < busy.mean_threads() < 1.04
     # within the margin (5 %): no switch on noise
     even = ThreadGovernor(2)
@@ -183,7 +183,7 @@ def test_thread_governor_follows_the_faster_setting():
     g = ThreadGovernor(2)
     for _ in range(10):
         g.record(g.threads(), 5.0, 1000, full=False)
-    assert g.calls == 0 and g.threads() == 2
+    assert g.calls == 0 and g.warm == 0 and g.threads() == 2
 
 
 def test_run_switching_threads_equals_fixed_threads():

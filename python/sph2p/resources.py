@@ -153,10 +153,12 @@ class ThreadGovernor:
     quiet machine costs one call at the slower setting: about 1/64 of the run at most.
 
     Only full-length calls are measured (a call cut short by an output time carries the same list
-    build over fewer steps). ``enabled = False`` or one requested thread: always the request.
+    build over fewer steps), and not the run's first (:attr:`WARMUP`: its memory is touched for the
+    first time). ``enabled = False`` or one requested thread: always the request.
     """
 
-    FIRST_PROBE = 3
+    WARMUP = 1
+    FIRST_PROBE = 1
     INTERVAL = 8
     MAX_INTERVAL = 64
     MARGIN = 0.05
@@ -171,6 +173,7 @@ class ThreadGovernor:
         self.next_probe = self.FIRST_PROBE
         self.switches = 0
         self.steps_on: dict[int, int] = {}
+        self.warm = 0
 
     def other(self) -> int:
         return 1 if self.current != 1 else self.requested
@@ -186,6 +189,9 @@ class ThreadGovernor:
         made its full number of steps."""
         self.steps_on[threads] = self.steps_on.get(threads, 0) + int(particle_steps)
         if not self.enabled or not full or particle_steps <= 0 or not wall_s > 0:
+            return
+        if self.warm < self.WARMUP:
+            self.warm += 1
             return
         rate = wall_s / particle_steps
         self.rates.setdefault(threads, []).append(rate)
