@@ -488,3 +488,13 @@ def test_progress_eta_and_makespan():
     line = prog.done("u", "a", cpu_s=19.0, wall_s=20.0)  # took twice the estimate
     assert "[1/2 runs]" in line
     assert prog.eta() == 60.0  # the 30 s left, scaled by 20/10
+    # a job running for 40 s of wall (20 estimated CPU-s at that rate) has 10 of its 30 left
+    prog.started([("u", "b")], now=100.0)
+    assert prog.eta(now=140.0) == 20.0
+    assert prog.eta(now=1000.0) == 0.0  # over its estimate: nothing left, never negative
+    # on two workers, the last job alone still takes its own time, not half of it
+    two = Progress({("u", "a"): 10.0, ("u", "b"): 30.0}, workers=2, quiet=True)
+    two.started([("u", "a")], now=0.0)
+    two.started([("u", "b")], now=0.0)
+    two.done("u", "a", cpu_s=10.0, wall_s=10.0)  # at the estimate: scale 1
+    assert two.eta(now=10.0) == 20.0  # b: 30 - 10 done, on one worker

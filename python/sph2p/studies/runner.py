@@ -379,7 +379,8 @@ class Progress:
     the workers.
 
     ``plan``: {(unit, label): estimated CPU s}; :meth:`done` is called with a finished run's unit,
-    label, CPU and wall seconds.
+    label, CPU and wall seconds; :meth:`started` (optional) with the runs a worker has begun, so
+    that the time they have run already is not counted again in the ETA.
     """
 
     def __init__(self, plan: Mapping[tuple[str, str], float], workers: int = 1, quiet: bool = False):
@@ -391,13 +392,30 @@ class Progress:
         self.cpu_done = 0.0
         self.wall_done = 0.0
         self.t0 = time.perf_counter()
+        self.running: list[tuple[float, tuple[tuple[str, str], ...]]] = []
 
-    def eta(self) -> float:
+    def started(self, keys: Iterable[tuple[str, str]], now: float | None = None) -> None:
+        """A worker began the runs ``keys`` ((unit, label) pairs: one run, or a whole study that
+        steps its runs in memory)."""
+        t = time.perf_counter() if now is None else now
+        self.running.append((t, tuple(keys)))
+
+    def eta(self, now: float | None = None) -> float:
         """Seconds of wall time still expected: the estimated CPU seconds left, times the wall
-        seconds the finished runs took per estimated CPU second, over the workers."""
+        seconds the finished runs took per estimated CPU second, over the workers. Of a job still
+        running, the part it has done already (its wall time so far, at that rate, at most its
+        estimate) is not left; and no sooner than the longest running job can end (one job does not
+        spread over the workers)."""
+        t = time.perf_counter() if now is None else now
         left = sum(c for k, c in self.plan.items() if k not in self.finished)
         scale = self.wall_done / self.est_done if self.est_done > 0 and self.wall_done > 0 else 1.0
-        return scale * left / self.workers
+        longest = 0.0
+        for t_start, keys in self.running:
+            rest = sum(self.plan.get(k, 0.0) for k in keys if k not in self.finished)
+            done = min(rest, max(0.0, t - t_start) / scale)
+            left -= done
+            longest = max(longest, rest - done)
+        return scale * max(0.0, left / self.workers, longest)
 
     def done(self, unit: str, label: str, cpu_s: float, wall_s: float, reused: bool = False,
              failed: str | None = None) -> str:  # fmt: skip
@@ -524,13 +542,15 @@ def run_stream(
     *,
     cost: Callable[[Any], float],
     on_result: Callable[[Any, dict], Sequence[Any]],
+    on_start: Callable[[Any], None] | None = None,
     threads: int = 1,
 ) -> None:
     """``fn`` on every item, and on the items each result makes: ``on_result(item, result)``
     returns further items (e.g. a study's post-processing once its last run is in), which join
     the queue. At most ``jobs`` run at a time in worker processes; the next one is always the
     costliest waiting (``cost(item)``), so cheap follow-ups fill the workers that the last long
-    runs leave idle instead of waiting for the whole batch. A worker that dies gives the result
+    runs leave idle instead of waiting for the whole batch; ``on_start(item)`` is called as an
+    item is handed to a worker. A worker that dies gives the result
     ``{'status': 'crashed', 'message': ...}``, never an exception. ``jobs <= 1``: in this
     process, one after another, in the same order."""
     import heapq
@@ -547,6 +567,8 @@ def run_stream(
     if jobs <= 1:
         while queue:
             it = heapq.heappop(queue)[2]
+            if on_start:
+                on_start(it)
             push(on_result(it, fn(it)))
         return
     import multiprocessing as mp
@@ -562,6 +584,8 @@ def run_stream(
                 it = heapq.heappop(queue)[2]
                 try:
                     running[ex.submit(fn, it)] = it
+                    if on_start:
+                        on_start(it)
                 except Exception as e:  # noqa: BLE001 - the pool broke (a worker died before)
                     push(on_result(it, {"status": "crashed", "message": f"{type(e).__name__}: {e}"}))
             if not running:

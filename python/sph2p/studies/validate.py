@@ -255,7 +255,7 @@ def run_units(
               "label": label, "threads": 1, "reuse": reuse,
               "unit": _unit_name(u["case"], u["scheme"])}
              for u in units for label, case in u["cases"]]  # fmt: skip
-    prog = Progress(est, workers=min(jobs, max(1, len(items))), quiet=quiet)
+    prog = Progress(est, workers=min(jobs, max(1, len(est))), quiet=quiet)  # every run, in memory too
     specs = [{"outdir": str(outdir), "case": u["case"], "scheme": u["scheme"],
               "mode": u.get("mode", mode_of(mode, u["case"])),
               "threads": 1 if jobs > 1 else threads, "overrides": list(overrides),
@@ -314,8 +314,16 @@ def run_units(
             extra = f" and {len(early)} studies that run in memory" if early else ""
             log(f"{sum(left.values())} runs{extra}, {jobs} at a time (one thread each), each "
                 "study as soon as its runs are in")  # fmt: skip
+        def began(job: Mapping[str, Any]) -> None:
+            if job["kind"] == "run":
+                prog.started([(job["item"]["unit"], job["item"]["label"])])
+            elif "made" not in job["spec"]:  # a study that steps its own runs
+                spec = job["spec"]
+                unit = _unit_name(spec["case"], spec["scheme"])
+                prog.started([(unit, label) for label in spec["estimates"]])
+
         run_stream(_pool_job, first, jobs=jobs, cost=lambda j: j["cost"], on_result=arrived,
-                   threads=1)  # fmt: skip
+                   on_start=began, threads=1)  # fmt: skip
         for spec in specs:  # a study whose worker died: once more in this process
             if (spec["case"], spec["scheme"]) not in out:
                 out[(spec["case"], spec["scheme"])] = _run_unit(
