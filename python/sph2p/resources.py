@@ -128,12 +128,10 @@ def check_threads(threads: Any, *, what: str = "--threads") -> int:
 
 
 def _threads_used(threads: int) -> int:
-    return threads if threads > 0 else _cores()
-
-
-def _threads_default() -> int:
-    """The OpenMP runtime's count for ``threads = 0``: OMP_NUM_THREADS (its first entry) if set,
-    else the cores."""
+    """The threads a run gets: ``threads``, or for 0 the OpenMP runtime's count, OMP_NUM_THREADS
+    (its first entry) if set, else the cores."""
+    if threads > 0:
+        return threads
     first = os.environ.get("OMP_NUM_THREADS", "").split(",")[0].strip()
     return int(first) if first.isdigit() and int(first) > 0 else _cores()
 
@@ -164,7 +162,7 @@ class ThreadGovernor:
     MARGIN = 0.05
 
     def __init__(self, threads: int, *, enabled: bool = True):
-        self.requested = _threads_default() if int(threads) <= 0 else int(threads)
+        self.requested = _threads_used(int(threads))
         self.enabled = bool(enabled) and self.requested > 1
         self.current = self.requested
         self.rates: dict[int, list[float]] = {}
