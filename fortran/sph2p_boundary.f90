@@ -25,11 +25,15 @@
 !> dx/2 (the initial stand-off) instead of 2h and full strength (eps = 1), so it is zero for a fluid
 !> at rest on the lattice; for a particle approaching at u_perp, A is raised to u_perp^2/(dx/2) so
 !> the barrier's work exceeds u_perp^2/2 (air squeezed out between a jet and a wall arrives at tens
-!> of m/s and went through the 0.01 c^2/h barrier). The ghost sums are gathered in the evaluation's
+!> of m/s and went through the 0.01 c^2/h barrier). For air, A is also never below the inward
+!> normal part of the particle's other forces: its ghosts carry the air's own pressure, which
+!> cannot hold it against water squeezing it onto the wall (an air particle went through the
+!> right wall of the dam break on a wall at H/50 with an ambient pressure; SPHinXsys adds a
+!> light-phase wall penalty for the same reason). The ghost sums are gathered in the evaluation's
 !> particle loop (sph2p_forces, from the ghost neighbour list); this module gives that loop the wall
 !> force of one particle from its wall neighbour list, one routine per wall model.
 module sph2p_boundary
-  use sph2p_kinds, only: dp, pi
+  use sph2p_kinds, only: dp, pi, PHASE_WATER
   use sph2p_model, only: model_t
   use sph2p_state, only: state_t
   implicit none
@@ -46,9 +50,11 @@ contains
     integer, intent(in) :: i
     real(dp), intent(inout) :: fx, fy
     integer :: kk, k
-    real(dp) :: psi, xi_t, qw, rr, a, uperp, range
-    logical :: inside
+    real(dp) :: psi, xi_t, qw, rr, a, uperp, range, fx0, fy0
+    logical :: inside, light
     range = 0.5_dp*m%dx
+    fx0 = fx; fy0 = fy
+    light = s%phase(i) /= PHASE_WATER
     do kk = s%wl_start(i), s%wl_start(i + 1) - 1
       k = s%wl_k(kk)
       call reach(m, s, i, k, range, psi, xi_t, inside)
@@ -58,6 +64,9 @@ contains
       a = 0.01_dp*s%cs(i)**2/m%h
       uperp = s%u(i)*s%wnx(k) + s%v(i)*s%wny(k)
       if (uperp < 0.0_dp) a = max(a, uperp*uperp/range)
+      ! air: never weaker than the push of the other forces into the wall (its ghosts carry the
+      ! air's own pressure, far too weak to hold it against water squeezing it onto the wall)
+      if (light) a = max(a, -(fx0*s%wnx(k) + fy0*s%wny(k)))
       rr = a*(1.0_dp - qw)/sqrt(qw)*0.5_dp*(1.0_dp + cos(pi*xi_t/s%wdb(k)))
       fx = fx + rr*s%wnx(k); fy = fy + rr*s%wny(k)
     end do

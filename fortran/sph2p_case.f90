@@ -142,6 +142,23 @@ contains
             "'ghost' (the ghost layers complete the kernel support that the background pressure acts on)"
       return
     end if
+    if (c%ambient_pressure > 0.0_dp) then
+      tv = ''
+      if (.not. (c%wall_top .or. c%periodic_y)) tv = 'wall_top'
+      if (.not. (c%wall_bottom .or. c%periodic_y)) tv = 'wall_bottom'
+      if (.not. (c%wall_right .or. c%periodic_x)) tv = 'wall_right'
+      if (.not. (c%wall_left .or. c%periodic_x)) tv = 'wall_left'
+      if (len(tv) > 0) then
+        msg = 'ambient_pressure = '//real_str(c%ambient_pressure)//': needs a closed tank, a wall or a '// &
+              'periodic axis on every side ('//tv//' = .false. leaves a free surface, which the ambient '// &
+              'pressure would push out)'; return
+      end if
+      if (c%wall_model /= WALL_GHOST .and. &
+          (c%wall_left .or. c%wall_right .or. c%wall_bottom .or. c%wall_top)) then
+        msg = 'ambient_pressure = '//real_str(c%ambient_pressure)// &
+              ": with walls needs wall_model = 'ghost' (the ghost layers carry it to the walls)"; return
+      end if
+    end if
     slack = 1.0e-9_dp*max(c%tank_width, c%tank_height)
     do k = 1, MAXB
       select case (c%block_shape(k))

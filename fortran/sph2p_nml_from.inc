@@ -38,6 +38,7 @@ c0_factor = d%c0_factor
 c0_air = d%c0_air
 c0_air_factor = d%c0_air_factor
 h_ref = d%h_ref
+ambient_pressure = d%ambient_pressure
 interface_model = opt_name(INTERFACE_MODEL_NAMES, d%interface_model)
 air_pressure_form = opt_name(AIR_PRESSURE_FORM_NAMES, d%air_pressure_form)
 interface_eps = d%interface_eps

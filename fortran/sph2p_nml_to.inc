@@ -50,6 +50,7 @@ c%c0_factor = c0_factor
 c%c0_air = c0_air
 c%c0_air_factor = c0_air_factor
 c%h_ref = h_ref
+c%ambient_pressure = ambient_pressure
 call opt_code('interface_model', interface_model, INTERFACE_MODEL_NAMES, &
   "one of 'none', 'grenier', 'surface_tension', 'both'", c%interface_model, ierr, msg)
 if (ierr /= ERR_OK) return

@@ -14,10 +14,11 @@ module sph2p_params
             RV_BODY_FORCE_X, RV_BODY_FORCE_Y, RV_CFL, RV_DELTA, RV_RIEMANN_ETA, RV_XSPH, &
             RV_BACKGROUND_PRESSURE, RV_AIR_TRANSPORT, RV_ALPHA, RV_ALPHA_AIR, RV_MU_WATER, RV_MU_AIR, &
             RV_RHO0_WATER, RV_RHO0_AIR, RV_GAMMA_WATER, RV_GAMMA_AIR, RV_C0_WATER, RV_C0_FACTOR, &
-            RV_C0_AIR, RV_C0_AIR_FACTOR, RV_H_REF, RV_INTERFACE_EPS, RV_SIGMA, RV_NORMAL_EPS, &
-            RV_DIFFUSIVITY, RV_DIFFUSIVITY_AIR, RV_CONC_C0, RV_CONC_X0, RV_CONC_Y0, RV_CONC_SIGMA0, &
-            RV_TANK_WIDTH, RV_TANK_HEIGHT, RV_WALL_SPACING, RV_LID_VELOCITY, RV_BLOCK_X0, RV_BLOCK_Y0, &
-            RV_BLOCK_X1, RV_BLOCK_Y1, RV_BLOCK_R, RV_BLOCK_EPS, RV_RHO_MIN_RATIO, RV_RHO_MAX_RATIO
+            RV_C0_AIR, RV_C0_AIR_FACTOR, RV_H_REF, RV_AMBIENT_PRESSURE, RV_INTERFACE_EPS, RV_SIGMA, &
+            RV_NORMAL_EPS, RV_DIFFUSIVITY, RV_DIFFUSIVITY_AIR, RV_CONC_C0, RV_CONC_X0, RV_CONC_Y0, &
+            RV_CONC_SIGMA0, RV_TANK_WIDTH, RV_TANK_HEIGHT, RV_WALL_SPACING, RV_LID_VELOCITY, RV_BLOCK_X0, &
+            RV_BLOCK_Y0, RV_BLOCK_X1, RV_BLOCK_Y1, RV_BLOCK_R, RV_BLOCK_EPS, RV_RHO_MIN_RATIO, &
+            RV_RHO_MAX_RATIO
   public :: IV_SCHEME, IV_INTEGRATOR, IV_TIME_STEPPING, IV_KERNEL, IV_SHEPARD_EVERY, IV_DENSITY_FILTER, &
             IV_DENSITY_DIFFUSION, IV_TRANSPORT_VELOCITY, IV_GRAD_CORRECTION, IV_LAMINAR, &
             IV_INTERFACE_MODEL, IV_AIR_PRESSURE_FORM, IV_CSF_WEIGHT, IV_CONCENTRATION, IV_CONC_PHASE, &
@@ -83,7 +84,7 @@ module sph2p_params
 
   ! The API's arrays: rv(NR) holds every real (arrays expanded), iv(NI) the ints, logicals
   ! (0/1) and option codes, both in table order; RV_X / IV_X is the (first) index of X.
-  integer, parameter :: NR = 139, NI = 72
+  integer, parameter :: NR = 140, NI = 72
   integer, parameter :: RV_DX = 1, RV_T_END = 2, RV_DT_OUT = 3, RV_CFL_ADVECTIVE = 4, &
                         RV_NEIGHBOUR_SKIN = 5, RV_H_OVER_DX = 6, RV_GRAVITY = 7, RV_BODY_FORCE_X = 8, &
                         RV_BODY_FORCE_Y = 9, RV_CFL = 10, RV_DELTA = 11, RV_RIEMANN_ETA = 12, &
@@ -91,12 +92,12 @@ module sph2p_params
                         RV_ALPHA_AIR = 17, RV_MU_WATER = 18, RV_MU_AIR = 19, RV_RHO0_WATER = 20, &
                         RV_RHO0_AIR = 21, RV_GAMMA_WATER = 22, RV_GAMMA_AIR = 23, RV_C0_WATER = 24, &
                         RV_C0_FACTOR = 25, RV_C0_AIR = 26, RV_C0_AIR_FACTOR = 27, RV_H_REF = 28, &
-                        RV_INTERFACE_EPS = 29, RV_SIGMA = 30, RV_NORMAL_EPS = 31, RV_DIFFUSIVITY = 32, &
-                        RV_DIFFUSIVITY_AIR = 33, RV_CONC_C0 = 34, RV_CONC_X0 = 35, RV_CONC_Y0 = 36, &
-                        RV_CONC_SIGMA0 = 37, RV_TANK_WIDTH = 38, RV_TANK_HEIGHT = 39, &
-                        RV_WALL_SPACING = 40, RV_LID_VELOCITY = 41, RV_BLOCK_X0 = 42, RV_BLOCK_Y0 = 58, &
-                        RV_BLOCK_X1 = 74, RV_BLOCK_Y1 = 90, RV_BLOCK_R = 106, RV_BLOCK_EPS = 122, &
-                        RV_RHO_MIN_RATIO = 138, RV_RHO_MAX_RATIO = 139
+                        RV_AMBIENT_PRESSURE = 29, RV_INTERFACE_EPS = 30, RV_SIGMA = 31, &
+                        RV_NORMAL_EPS = 32, RV_DIFFUSIVITY = 33, RV_DIFFUSIVITY_AIR = 34, RV_CONC_C0 = 35, &
+                        RV_CONC_X0 = 36, RV_CONC_Y0 = 37, RV_CONC_SIGMA0 = 38, RV_TANK_WIDTH = 39, &
+                        RV_TANK_HEIGHT = 40, RV_WALL_SPACING = 41, RV_LID_VELOCITY = 42, RV_BLOCK_X0 = 43, &
+                        RV_BLOCK_Y0 = 59, RV_BLOCK_X1 = 75, RV_BLOCK_Y1 = 91, RV_BLOCK_R = 107, &
+                        RV_BLOCK_EPS = 123, RV_RHO_MIN_RATIO = 139, RV_RHO_MAX_RATIO = 140
   integer, parameter :: IV_SCHEME = 1, IV_INTEGRATOR = 2, IV_TIME_STEPPING = 3, IV_KERNEL = 4, &
                         IV_SHEPARD_EVERY = 5, IV_DENSITY_FILTER = 6, IV_DENSITY_DIFFUSION = 7, &
                         IV_TRANSPORT_VELOCITY = 8, IV_GRAD_CORRECTION = 9, IV_LAMINAR = 10, &
@@ -243,6 +244,14 @@ module sph2p_params
     !> reference (still-water) depth: sets c0 and the wall force's depth factor (0 = highest water
     !> particle above the bottom) [m]
     real(dp) :: h_ref = 0.0_dp
+    !> gauge pressure of the surroundings, added to the pressure of every pair and wall ghost in the
+    !> momentum equation of both phases: a closed tank's air is then held at a positive pressure and
+    !> fills any space it leaves, instead of opening a void behind it as at a free surface (p = 0). A
+    !> constant cancels where the particles are ordered, but pushes them where they are not, 1000 times
+    !> harder in air than in water: keep it small against rho0_air c0_air^2 and leave it 0 where
+    !> surface tension matters (100 Pa spoils a 1 cm drop's Laplace jump of 7 Pa); 25 Pa in
+    !> dam_break_wall (0 = off) [Pa]
+    real(dp) :: ambient_pressure = 0.0_dp
     !> 'none', 'grenier', 'surface_tension' or 'both' (two-phase scenes only) [-]
     integer :: interface_model = IFACE_BOTH
     !> pressure gradient of air particles: 'sum' (p_j + p_i, symmetric, as for water) or 'difference'
@@ -587,6 +596,14 @@ contains
       msg = 'h_ref = '//real_str(c%h_ref)// &
             ": must be >= 0 (m)"; return
     end if
+    if (.not. ieee_is_finite(c%ambient_pressure)) then
+      msg = 'ambient_pressure = '//real_str(c%ambient_pressure)// &
+            ": expected a finite number"; return
+    end if
+    if (.not. (c%ambient_pressure >= 0.0_dp)) then
+      msg = 'ambient_pressure = '//real_str(c%ambient_pressure)// &
+            ": must be >= 0 (Pa)"; return
+    end if
     if (c%interface_model < 1 .or. c%interface_model > 4) then
       msg = 'interface_model = '//int_str(c%interface_model)// &
             ": expected an option code 1 .. 4 (one of 'none', 'grenier', 'surface_tension', 'both')"; return
@@ -825,6 +842,7 @@ contains
     rv(RV_C0_AIR) = c%c0_air
     rv(RV_C0_AIR_FACTOR) = c%c0_air_factor
     rv(RV_H_REF) = c%h_ref
+    rv(RV_AMBIENT_PRESSURE) = c%ambient_pressure
     rv(RV_INTERFACE_EPS) = c%interface_eps
     rv(RV_SIGMA) = c%sigma
     rv(RV_NORMAL_EPS) = c%normal_eps
@@ -908,6 +926,7 @@ contains
     c%c0_air = rv(RV_C0_AIR)
     c%c0_air_factor = rv(RV_C0_AIR_FACTOR)
     c%h_ref = rv(RV_H_REF)
+    c%ambient_pressure = rv(RV_AMBIENT_PRESSURE)
     c%interface_eps = rv(RV_INTERFACE_EPS)
     c%sigma = rv(RV_SIGMA)
     c%normal_eps = rv(RV_NORMAL_EPS)

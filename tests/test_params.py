@@ -219,3 +219,22 @@ def test_air_transport_cross_checks_agree_in_python_and_the_core(api, other):
     params["air_transport"] = 0.2
     assert _resolve_error(api, params) == (0, ""), _resolve_error(api, params)
     schema.validate(params)
+
+
+@pytest.mark.parametrize("other", [{"wall_top": False}, {"wall_left": False},
+                                   {"wall_model": "repulsive"}])  # fmt: skip
+def test_ambient_pressure_cross_checks_agree_in_python_and_the_core(api, other):
+    # an ambient pressure needs a closed tank (it would push a free surface out) and ghost walls
+    # (which carry it to the walls): the core refuses each with Python's message; a periodic
+    # axis closes its sides, and the closed tank with ghosts is accepted
+    params = _base_params()
+    params.update(ambient_pressure=25.0, **other)
+    with pytest.raises(CaseError) as exc:
+        schema.validate(params)
+    ierr, msg = _resolve_error(api, params)
+    assert ierr == 1 and msg == str(exc.value), (msg, str(exc.value))
+    for ok in ({}, {"wall_left": False, "wall_right": False, "periodic_x": True}):
+        params = _base_params()
+        params.update(ambient_pressure=25.0, **ok)
+        assert _resolve_error(api, params) == (0, ""), _resolve_error(api, params)
+        schema.validate(params)

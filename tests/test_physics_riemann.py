@@ -29,17 +29,18 @@ def test_automatic_air_sound_speed():
         assert r["c0_air"] == pytest.approx(factor * r["c0_water"], rel=1e-12)
 
 
-@pytest.mark.parametrize(("gravity", "air_transport"), [(0.0, 0.0), (G, 0.0), (G, 0.2)])
-def test_momentum_conserved_by_the_pair_terms(gravity, air_transport):
+@pytest.mark.parametrize(("gravity", "air_transport", "ambient"),
+                         [(0.0, 0.0, 0.0), (G, 0.0, 0.0), (G, 0.2, 0.0), (G, 0.0, 50.0)])
+def test_momentum_conserved_by_the_pair_terms(gravity, air_transport, ambient):
     """A free water disc holding an air disc, random velocities, walls out of reach: every pair
     term (P*, the interface term, continuity) is symmetric in i, j, so the total momentum changes
-    only by gravity, -M g t, to round-off; the air's transport velocity moves positions only, so
-    it keeps that."""
+    only by gravity, -M g t, to round-off; the air's transport velocity moves positions only, and
+    the ambient pressure adds the same 2 p_a to every pair, so both keep that."""
     dx = 0.02
     case = sph2p.Case.load("still_water").set(
         dx=dx, scheme="riemann", c0_air_factor=0.0, integrator="symplectic", gravity=gravity,
         c0_water=20.0, interface_model="grenier",  # CSF is not a pair force: off
-        air_transport=air_transport,
+        air_transport=air_transport, ambient_pressure=ambient,
         tank_width=1.2, tank_height=1.2, wall_top=True,
         block_shape={1: "circle", 2: "circle"}, block_phase={1: 1, 2: 2},
         block_x0={1: 0.6, 2: 0.6}, block_y0={1: 0.6, 2: 0.6}, block_r={1: 0.3, 2: 0.1},
@@ -68,17 +69,19 @@ def test_momentum_conserved_by_the_pair_terms(gravity, air_transport):
     assert abs(dpy) < 1e-11 * scale, dpy / scale
 
 
-@pytest.mark.parametrize(("integrator", "interface_model", "air_transport"), [
-    ("symplectic", "both", 0.0), ("predictor_corrector", "both", 0.0),
-    ("symplectic", "surface_tension", 0.0), ("symplectic", "both", 0.2)])
-def test_still_tank_one_sound_speed(integrator, interface_model, air_transport):
+@pytest.mark.parametrize(("integrator", "interface_model", "air_transport", "ambient"), [
+    ("symplectic", "both", 0.0, 0.0), ("predictor_corrector", "both", 0.0, 0.0),
+    ("symplectic", "surface_tension", 0.0, 0.0), ("symplectic", "both", 0.2, 0.0),
+    ("symplectic", "both", 0.0, 25.0)])
+def test_still_tank_one_sound_speed(integrator, interface_model, air_transport, ambient):
     """Still air-water tank, dx = 0.05, c_air = c_water (c0_air_factor = 1), to t = 2 s: the
     pressure stays hydrostatic (two-layer solution), no particle crosses the interface, the
-    tank stays still; with or without the Grenier interface term, and with the air's transport
-    velocity (whose background pressure must not push the air into the water)."""
+    tank stays still; with or without the Grenier interface term, with the air's transport
+    velocity (whose background pressure must not push the air into the water), and with an
+    ambient pressure (a constant, which must cancel in the fluid and at the ghost walls)."""
     sim = run_case("still_water", 2.0, dx=0.05, scheme="riemann", c0_air_factor=1.0,
                    integrator=integrator, interface_model=interface_model,
-                   air_transport=air_transport)  # fmt: skip
+                   air_transport=air_transport, ambient_pressure=ambient)  # fmt: skip
     assert sim.resolved["c0_air"] == sim.resolved["c0_water"]
     w, a = water(sim), air(sim)
     pe = analytic.hydrostatic_pressure(sim.y[w], 0.5, 0.5, rho_water=1000.0, rho_air=1.0, g=G)
@@ -87,7 +90,9 @@ def test_still_tank_one_sound_speed(integrator, interface_model, air_transport):
     # paper scheme with 5x the air's sound speed: 1.4 %; with one sound speed: 4-13 %). 1.5 %:
     # three times the measurement, a fifth of the paper scheme's bound in test_physics_twophase.
     # With the air's transport velocity (air_transport = 0.2): 1.38 % at this dx (0.34 % at
-    # dx = 0.02, where it is the lower one); 3 %: twice that, a third of the paper scheme's bound
+    # dx = 0.02, where it is the lower one); 3 %: twice that, a third of the paper scheme's bound.
+    # With ambient_pressure = 25 Pa: 0.39 % (1.5 % again: a constant misapplied at the ghosts,
+    # 2 p_a against the gauge p_i + p_k of a wall pair, would push the wall rows by 5-10 %)
     assert err < (0.03 if air_transport else 0.015), err
     # no crossing: every water particle below every air particle
     assert sim.y[w].max() < sim.y[a].min()

@@ -277,6 +277,15 @@ PARAMS: tuple[Param, ...] = (
        "reference (still-water) depth: sets c0 and the wall force's depth factor (0 = "
        'highest water particle above the bottom)',
        'fluids', lo=0.0, auto=True),
+    _p('ambient_pressure', 'real', 0.0, 'Pa',
+       'gauge pressure of the surroundings, added to the pressure of every pair and wall ghost in '
+       'the momentum equation of both phases: a closed tank\'s air is then held at a positive '
+       'pressure and fills any space it leaves, instead of opening a void behind it as at a free '
+       'surface (p = 0). A constant cancels where the particles are ordered, but pushes them '
+       'where they are not, 1000 times harder in air than in water: keep it small against '
+       'rho0_air c0_air^2 and leave it 0 where surface tension matters (100 Pa spoils a 1 cm '
+       'drop\'s Laplace jump of 7 Pa); 25 Pa in dam_break_wall (0 = off)',
+       'fluids', lo=0.0),
     # --- interface
     _p('interface_model', 'str', 'both', '-',
        "'none', 'grenier', 'surface_tension' or 'both' (two-phase scenes only)",
@@ -817,6 +826,16 @@ def validate(params: Mapping[str, Any]) -> None:
         if walls and params["wall_model"] != "ghost":
             _refuse(params, "wall_model", f"{tv} with walls needs wall_model = 'ghost' (the ghost "
                     "layers complete the kernel support that the background pressure acts on)")  # fmt: skip
+    if params["ambient_pressure"] > 0.0:
+        sides = (("wall_left", "x"), ("wall_right", "x"), ("wall_bottom", "y"), ("wall_top", "y"))
+        free = [w for w, ax in sides if not params[w] and not params[f"periodic_{ax}"]]
+        if free:
+            _refuse(params, "ambient_pressure", f"needs a closed tank, a wall or a periodic axis on "
+                    f"every side ({free[0]} = .false. leaves a free surface, which the ambient "
+                    "pressure would push out)")  # fmt: skip
+        if params["wall_model"] != "ghost" and any(params[w] for w, _ in sides):
+            _refuse(params, "ambient_pressure", "with walls needs wall_model = 'ghost' (the ghost "
+                    "layers carry it to the walls)")  # fmt: skip
     slack = 1e-9 * max(W, H)
     for k, shape in enumerate(params["block_shape"]):
         if not shape:
