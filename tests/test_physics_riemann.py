@@ -191,3 +191,37 @@ def test_the_air_guard_of_one_sound_speed_bounds_the_paper_air_pressure():
     # past the old bound (where the run used to stop); below half the new one: the measured peak is
     # about 3.4 (3.6 by t = 2.4 s), and a compression that keeps growing is a blow-up, not trapped air
     assert 1.5 < peak < 0.5 * 13.5, peak
+
+
+@pytest.mark.parametrize("ambient", [0.0, 150.0])
+def test_ambient_pressure_makes_a_closed_box_of_air_fill_its_void(ambient):
+    """Air at rest filling the lower 0.16 m of a closed 0.2 m box, no gravity, a 4 dx void under
+    the lid. At gauge pressure 0 the void is a free surface: nothing moves, the void stays. With an
+    ambient pressure p_a above the tension that filling the box costs (B (1 - 0.8^1.4) = 77 Pa for
+    B = rho0 c0^2 / 1.4 = 286 Pa), the air expands to the lid and settles at the uniform pressure
+    of the equation of state at the density of the filled box, 0.8 rho0."""
+    dx = 0.01
+    sim = sph2p.Simulation(sph2p.Case.load("still_water").set(
+        dx=dx, scheme="riemann", gravity=0.0, c0_water=20.0, c0_air=20.0, interface_model="none",
+        sigma=0.0, tank_width=0.2, tank_height=0.2, ambient_pressure=ambient,
+        block_shape={1: "rect", 2: ""}, block_phase={1: 2, 2: 2}, block_x0={1: 0.0, 2: 0.0},
+        block_x1={1: 0.2, 2: 0.0}, block_y0={1: 0.0, 2: 0.0}, block_y1={1: 0.16, 2: 0.0}))
+    sim.advance(0.4, max_steps=10**5, threads=1)
+    a = air(sim)
+    gap = (0.2 - sim.y[a].max()) / dx
+    if ambient == 0.0:
+        # at rest to round-off (measured 6e-15 m/s): the stand-off 0.5 dx plus the 4 dx void
+        assert gap == pytest.approx(4.5, abs=1e-9), gap
+        assert np.hypot(sim.u, sim.v)[a].max() < 1e-10
+        return
+    # filled: the top row back at its stand-off (measured 0.55 dx)
+    assert gap < 1.0, gap
+    r = sim.resolved
+    b = r["rho0_air"] * r["c0_air"] ** 2 / r["gamma_air"]
+    p_eos = b * (0.8 ** r["gamma_air"] - 1.0)  # -76.7 Pa
+    # measured -89.5 Pa, spread 1.7 Pa: the continuity density holds sum m/rho 4.7 % above the
+    # box's area (0.764 rho0, not 0.8), which lowers p by 16 %; 25 % bounds that, and a void
+    # left open (p near 0) or a blow-up lies far outside
+    assert np.mean(sim.p[a]) == pytest.approx(p_eos, rel=0.25), (np.mean(sim.p[a]), p_eos)
+    assert np.ptp(sim.p[a]) < 0.1 * abs(p_eos), np.ptp(sim.p[a])
+    assert np.hypot(sim.u, sim.v)[a].max() < 0.5  # settled (measured 0.17 m/s, from 7 m/s)
