@@ -204,37 +204,38 @@ def test_solver_error_fields_come_from_the_core_integers():
     assert sim.step == 0 and e.time == 0.0  # the arrays hold the state before the failing step
 
 
-@pytest.mark.parametrize("other", [{"transport_velocity": True}, {"xsph": 0.5},
-                                   {"wall_model": "repulsive"}])  # fmt: skip
-def test_air_transport_cross_checks_agree_in_python_and_the_core(api, other):
-    # the air's transport velocity excludes the two-phase one, XSPH and repulsive walls: the core
-    # (API path) refuses each with Python's message, and accepts the case without the conflict
+# options that exclude others: the option, and a setting it conflicts with
+CONFLICTS = [
+    # the air's transport velocity excludes the two-phase one, XSPH and repulsive walls
+    ({"air_transport": 0.2}, {"transport_velocity": True}),
+    ({"air_transport": 0.2}, {"xsph": 0.5}),
+    ({"air_transport": 0.2}, {"wall_model": "repulsive"}),
+    # an ambient pressure needs a closed tank (it would push a free surface out) and ghost walls
+    # (which carry it to the walls)
+    ({"ambient_pressure": 25.0}, {"wall_top": False}),
+    ({"ambient_pressure": 25.0}, {"wall_left": False}),
+    ({"ambient_pressure": 25.0}, {"wall_model": "repulsive"}),
+]
+
+
+@pytest.mark.parametrize(("option", "other"), CONFLICTS, ids=lambda d: ",".join(d))
+def test_cross_checks_agree_in_python_and_the_core(api, option, other):
+    # the core (API path) refuses each conflict with Python's message
     params = _base_params()
-    params.update(air_transport=0.2, **other)
+    params.update(**option, **other)
     with pytest.raises(CaseError) as exc:
         schema.validate(params)
     ierr, msg = _resolve_error(api, params)
     assert ierr == 1 and msg == str(exc.value), (msg, str(exc.value))
+
+
+@pytest.mark.parametrize("option", [
+    {"air_transport": 0.2}, {"ambient_pressure": 25.0},
+    # a periodic axis closes its two sides
+    {"ambient_pressure": 25.0, "wall_left": False, "wall_right": False, "periodic_x": True}],
+    ids=lambda d: ",".join(d))  # fmt: skip
+def test_the_options_are_accepted_without_the_conflicts(api, option):
     params = _base_params()
-    params["air_transport"] = 0.2
+    params.update(**option)
     assert _resolve_error(api, params) == (0, ""), _resolve_error(api, params)
     schema.validate(params)
-
-
-@pytest.mark.parametrize("other", [{"wall_top": False}, {"wall_left": False},
-                                   {"wall_model": "repulsive"}])  # fmt: skip
-def test_ambient_pressure_cross_checks_agree_in_python_and_the_core(api, other):
-    # an ambient pressure needs a closed tank (it would push a free surface out) and ghost walls
-    # (which carry it to the walls): the core refuses each with Python's message; a periodic
-    # axis closes its sides, and the closed tank with ghosts is accepted
-    params = _base_params()
-    params.update(ambient_pressure=25.0, **other)
-    with pytest.raises(CaseError) as exc:
-        schema.validate(params)
-    ierr, msg = _resolve_error(api, params)
-    assert ierr == 1 and msg == str(exc.value), (msg, str(exc.value))
-    for ok in ({}, {"wall_left": False, "wall_right": False, "periodic_x": True}):
-        params = _base_params()
-        params.update(ambient_pressure=25.0, **ok)
-        assert _resolve_error(api, params) == (0, ""), _resolve_error(api, params)
-        schema.validate(params)
