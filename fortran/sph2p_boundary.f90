@@ -25,7 +25,8 @@
 !> dx/2 (the initial stand-off) instead of 2h and full strength (eps = 1), so it is zero for a fluid
 !> at rest on the lattice; for a particle approaching at u_perp, A is raised to u_perp^2/(dx/2) so
 !> the barrier's work exceeds u_perp^2/2 (air squeezed out between a jet and a wall arrives at tens
-!> of m/s and went through the 0.01 c^2/h barrier). For air, A is also never below the inward
+!> of m/s and went through the 0.01 c^2/h barrier). For the air of scheme 'riemann' (one sound
+!> speed: 25 times softer than the 'paper' air), A is also never below the inward
 !> normal part of the particle's other forces: its ghosts carry the air's own pressure, which
 !> cannot hold it against water squeezing it onto the wall (an air particle went through the
 !> right wall of the dam break on a wall at H/50 with an ambient pressure; SPHinXsys adds a
@@ -54,7 +55,7 @@ contains
     logical :: inside, light
     range = 0.5_dp*m%dx
     fx0 = fx; fy0 = fy
-    light = s%phase(i) /= PHASE_WATER
+    light = m%air_backstop .and. s%phase(i) /= PHASE_WATER
     do kk = s%wl_start(i), s%wl_start(i + 1) - 1
       k = s%wl_k(kk)
       call reach(m, s, i, k, range, psi, xi_t, inside)

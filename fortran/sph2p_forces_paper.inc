@@ -31,7 +31,7 @@ cached = s%fac_ok  ! the continuity pass at these positions stored the kernel fa
 do i = 1, s%nf
   xi = s%x(i); yi = s%y(i); ui = s%u(i); vi = s%v(i)
   rhoi = s%rho(i); pri = s%p(i); ci = s%cs(i); phi = s%phase(i)
-  mui = m%mu(phi); psi = m%psign(phi)*pri + m%pamb2(phi); pabs = abs(pri)
+  mui = m%mu(phi); psi = m%psign(phi)*pri; pabs = abs(pri)
   ! pressure part sum_j V_j (s_i p_i + p_j [+ R]) grad W (divided by rho_i at the end) and
   ! viscous part sum_j m_j Pi_ij grad W, kept apart so the pressure part needs no division
   spx = 0; spy = 0; svx = 0; svy = 0; dri = 0; xsx = 0; xsy = 0; mumx = 0; kn = 0; kd = 0

@@ -52,6 +52,7 @@ module sph2p_model
     logical :: tvf                ! transport velocity: the drift adds dt/2 a_b (a_b carried in xv, yv)
     real(dp) :: pb(2)             ! background pressure (Pa) of the transport velocity, per phase
     real(dp) :: pamb2(2)          ! ambient_pressure's share of a pair's pressure sum, per phase (Pa)
+    logical :: air_backstop       ! the wall backstop of air holds it against its other forces
   end type model_t
 
 contains
@@ -146,10 +147,12 @@ contains
     end if
     m%psign = 1.0_dp
     if (c%air_pressure_form == PRESSURE_DIFFERENCE) m%psign(2) = -1.0_dp
-    ! the ambient pressure p_a enters a pair as s_i (p_i + p_a) + (p_j + p_a): 2 p_a, or 0 for the
-    ! 'paper' air's difference form (s_i = -1), where it cancels; 'riemann' always sums
-    m%pamb2 = 2.0_dp*c%ambient_pressure
-    if (c%scheme == SCHEME_PAPER) m%pamb2 = (1.0_dp + m%psign)*c%ambient_pressure
+    ! 'riemann' only: its one-sound-speed air needs the ambient pressure, 2 p_a in 2 P* of every pair,
+    ! and the backstop against the water's push (sph2p_boundary); the 'paper' air, 25 times stiffer,
+    ! needs neither, and the paper's method has neither
+    m%pamb2 = 0.0_dp
+    m%air_backstop = c%scheme == SCHEME_RIEMANN
+    if (m%air_backstop) m%pamb2 = 2.0_dp*c%ambient_pressure
   end subroutine model_build
 
   !> Fill the automatic values of c (h_ref, c0_water, c0_air_factor, c0_air, alpha, alpha_air) from

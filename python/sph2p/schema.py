@@ -278,13 +278,14 @@ PARAMS: tuple[Param, ...] = (
        'highest water particle above the bottom)',
        'fluids', lo=0.0, auto=True),
     _p('ambient_pressure', 'real', 0.0, 'Pa',
-       'gauge pressure of the surroundings, added to the pressure of every pair and wall ghost in '
-       'the momentum equation of both phases: a closed tank\'s air is then held at a positive '
-       'pressure and fills any space it leaves, instead of opening a void behind it as at a free '
-       'surface (p = 0). A constant cancels where the particles are ordered, but pushes them '
-       'where they are not, 1000 times harder in air than in water: keep it small against '
-       'rho0_air c0_air^2 and leave it 0 where surface tension matters (100 Pa spoils a 1 cm '
-       'drop\'s Laplace jump of 7 Pa); 25 Pa in dam_break_wall (0 = off)',
+       "scheme 'riemann': gauge pressure of the surroundings, added to the pressure of every pair "
+       'and wall ghost in the momentum equation of both phases, so a closed tank\'s soft '
+       'one-sound-speed air is held at a positive pressure and fills any space it leaves, instead '
+       'of opening a void behind it as at a free surface (p = 0). A constant cancels where the '
+       'particles are ordered, but pushes them where they are not, 1000 times harder in air than '
+       'in water: keep it small against rho0_air c0_air^2 and leave it 0 where surface tension '
+       "matters (100 Pa spoils a 1 cm drop's Laplace jump of 7 Pa); 25 Pa in dam_break_wall; "
+       "scheme 'paper' (the paper's method, 25 times stiffer air) does not use it (0 = off)",
        'fluids', lo=0.0),
     # --- interface
     _p('interface_model', 'str', 'both', '-',
