@@ -64,7 +64,7 @@ do i = 1, s%nf
     ! states reconstructed hydrostatically to the pair's midpoint
     pl = pri + 0.5_dp*grav*rhoi*dyij; pr = pj - 0.5_dp*grav*rhoj*dyij
     ! 2 P* = 2 (Z_j p_L + Z_i p_R + Z_i Z_j dU beta)/(Z_i + Z_j), plus twice the ambient pressure
-    pt = 2.0_dp*(zj*pl + zi*pr + zi*zj*du*beta)/zs + m%pamb2(phi)
+    pt = 2.0_dp*(zj*pl + zi*pr + zi*zj*du*beta)/zs + m%pamb2
     ! (v_i - v*).e_ij W' = (Z_j v_ij.e_ij + p_L - p_R) W'/(Z_i + Z_j), with W' e_ij = fac r_ij
     dri = dri + volj*fac*(zj*vdr + (pl - pr)*r)/zs
     if (general .and. gren) then
@@ -133,7 +133,7 @@ do i = 1, s%nf
       du = -vdr/max(r, rmin)
       beta = min(eta*max(du, 0.0_dp)*rhoi/zi, 1.0_dp)
       ! reconstructed to the midpoint p_L = p_R = p_i + rho_i g (y_i - y_k)/2, so 2 P* = p_i + p_k + ...
-      pt = m%vol0*(pri + pk + m%pamb2(phi) + zi*du*beta)*fac
+      pt = m%vol0*(pri + pk + m%pamb2 + zi*du*beta)*fac
       fx = fx - pt*dxij/rhoi
       fy = fy - pt*dyij/rhoi
       dri = dri + m%vol0*fac*0.5_dp*vdr

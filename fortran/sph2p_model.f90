@@ -51,7 +51,7 @@ module sph2p_model
     real(dp) :: ghost_xhi, ghost_yhi  ! a ghost beyond x (y) > this lies behind the right (top) wall
     logical :: tvf                ! transport velocity: the drift adds dt/2 a_b (a_b carried in xv, yv)
     real(dp) :: pb(2)             ! background pressure (Pa) of the transport velocity, per phase
-    real(dp) :: pamb2(2)          ! ambient_pressure's share of a pair's pressure sum, per phase (Pa)
+    real(dp) :: pamb2             ! 2 ambient_pressure (Pa), its share of 2 P* ('riemann'; 0 for 'paper')
     logical :: air_backstop       ! the wall backstop of air holds it against its other forces
   end type model_t
 
@@ -150,9 +150,8 @@ contains
     ! 'riemann' only: its one-sound-speed air needs the ambient pressure, 2 p_a in 2 P* of every pair,
     ! and the backstop against the water's push (sph2p_boundary); the 'paper' air, 25 times stiffer,
     ! needs neither, and the paper's method has neither
-    m%pamb2 = 0.0_dp
     m%air_backstop = c%scheme == SCHEME_RIEMANN
-    if (m%air_backstop) m%pamb2 = 2.0_dp*c%ambient_pressure
+    m%pamb2 = merge(2.0_dp*c%ambient_pressure, 0.0_dp, m%air_backstop)
   end subroutine model_build
 
   !> Fill the automatic values of c (h_ref, c0_water, c0_air_factor, c0_air, alpha, alpha_air) from
