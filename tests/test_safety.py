@@ -544,6 +544,10 @@ def test_temporary_files_are_removed_on_sigterm_and_swept_after_sigkill(tmp_path
     # t_end = 1 s (about 2 s of running after the second frame): room for the signal to arrive
     # on a loaded machine (at 0.3 s a run once ended before it)
     slow = ["still_water", "--set", "dx=0.05", "t_end=1", "dt_out=0.02", "--threads", "1", "-q"]
+    # a shell that starts the suite in the background (nohup ... &) hands it SIGINT ignored, and
+    # the runs would inherit that: give them the default
+    if signal.getsignal(signal.SIGINT) == signal.SIG_IGN:
+        signal.signal(signal.SIGINT, signal.default_int_handler)
     for sig, status in ((signal.SIGTERM, 128 + signal.SIGTERM), (signal.SIGINT, 130)):
         out = tmp_path / f"{sig.name}.h5"
         proc = subprocess.Popen([sys.executable, "-m", "sph2p", "run", *slow, "-o", str(out)],
