@@ -103,7 +103,7 @@ contains
     character(len=MSG_LEN), intent(out) :: msg
     integer :: k
     real(dp) :: slack, rb
-    character(len=:), allocatable :: tv
+    character(len=:), allocatable :: tv, side
     call params_check(c, ierr, msg)
     if (ierr /= ERR_OK) return
     ierr = ERR_CASE
@@ -143,15 +143,15 @@ contains
       return
     end if
     if (c%ambient_pressure > 0.0_dp) then
-      tv = ''
-      if (.not. (c%wall_top .or. c%periodic_y)) tv = 'wall_top'
-      if (.not. (c%wall_bottom .or. c%periodic_y)) tv = 'wall_bottom'
-      if (.not. (c%wall_right .or. c%periodic_x)) tv = 'wall_right'
-      if (.not. (c%wall_left .or. c%periodic_x)) tv = 'wall_left'
-      if (len(tv) > 0) then
+      side = ''
+      if (.not. (c%wall_top .or. c%periodic_y)) side = 'wall_top'
+      if (.not. (c%wall_bottom .or. c%periodic_y)) side = 'wall_bottom'
+      if (.not. (c%wall_right .or. c%periodic_x)) side = 'wall_right'
+      if (.not. (c%wall_left .or. c%periodic_x)) side = 'wall_left'
+      if (len(side) > 0) then
         msg = 'ambient_pressure = '//real_str(c%ambient_pressure)//': needs a closed tank, a wall or a '// &
-              'periodic axis on every side ('//tv//' = .false. leaves a free surface, which the ambient '// &
-              'pressure would push out)'; return
+              'periodic axis on every side ('//side//' = .false. leaves a free surface, which the '// &
+              'ambient pressure would push out)'; return
       end if
       if (c%wall_model /= WALL_GHOST .and. &
           (c%wall_left .or. c%wall_right .or. c%wall_bottom .or. c%wall_top)) then
