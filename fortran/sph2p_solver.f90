@@ -653,6 +653,7 @@ contains
       fd = c_open(trim(lockfile)//c_null_char, O_RDONLY)
       if (fd >= 0) then
         if (c_flock(fd, ior(LOCK_EX, LOCK_NB)) == 0) then  ! nobody holds it: a dead run's lock
+          call sweep_dead_overwrite()
           ios = c_unlink(trim(lockfile)//c_null_char)
           ios = c_close(fd)
           cycle
@@ -665,6 +666,32 @@ contains
     end do
     call fail(4, 'cannot take the lock file '//trim(lockfile))
   end subroutine take_lock
+
+  !> A dead run's lock names its pid and host: a solver killed during an --overwrite left its
+  !> OUT.PID.overwrite.tmp pair beside the (untouched) earlier result; remove that pair. Only a
+  !> lock of this host and of sph2p-solver is trusted for that (another host's pid is not ours).
+  subroutine sweep_dead_overwrite()
+    character(len=256) :: line, dead_pid, dead_host, prog
+    character(len=4096) :: stale
+    integer :: ul, ios2
+    dead_pid = ''; dead_host = ''; prog = ''
+    open (newunit=ul, file=trim(lockfile), status='old', action='read', iostat=ios2)
+    if (ios2 /= 0) return
+    do
+      read (ul, '(a)', iostat=ios2) line
+      if (ios2 /= 0) exit
+      if (index(line, 'pid=') == 1) dead_pid = line(5:)
+      if (index(line, 'host=') == 1) dead_host = line(6:)
+      if (index(line, 'program=') == 1) prog = line(9:)
+    end do
+    close (ul, iostat=ios2)
+    if (trim(prog) /= 'sph2p-solver' .or. trim(dead_host) /= trim(hostname())) return
+    if (len_trim(dead_pid) == 0 .or. verify(trim(dead_pid), '0123456789') /= 0) return
+    stale = trim(outfile)//'.'//trim(dead_pid)//'.overwrite.tmp'
+    ios2 = c_unlink(trim(stale)//c_null_char)
+    stale = trim(nmlfile)//'.'//trim(dead_pid)//'.overwrite.tmp'
+    ios2 = c_unlink(trim(stale)//c_null_char)
+  end subroutine sweep_dead_overwrite
 
   !> 'pid N on HOST, started T (PROGRAM)' from the lock file's lines.
   function lock_holder() result(s)

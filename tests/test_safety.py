@@ -10,6 +10,7 @@ with EFBIG like ENOSPC), a memory limit is RLIMIT_AS. Cases are tiny (dx = 0.1 i
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import json
 import os
@@ -275,6 +276,77 @@ def test_a_second_run_on_the_same_output_is_refused_naming_the_first(tmp_path):
     assert not lock_path(out).exists()
     res = sph2p.open(out)
     assert len(res) == 11 and res.times[-1] == 2.0  # the first run's file, whole
+
+
+def _wait_for(pattern: str, folder: Path, nbytes: int, timeout: float = 60.0) -> Path:
+    """The file matching ``pattern`` in ``folder`` once it holds more than ``nbytes``."""
+    deadline = time.time() + timeout
+    while time.time() < deadline:
+        for f in folder.glob(pattern):
+            with contextlib.suppress(OSError):
+                if f.stat().st_size > nbytes:
+                    return f
+        time.sleep(0.05)
+    raise AssertionError(f"no {pattern} of more than {nbytes} bytes after {timeout} s")
+
+
+@pytest.mark.parametrize("entry", ["cli", "solver"])
+def test_a_killed_overwrite_keeps_the_earlier_result_byte_for_byte(entry, tmp_path):
+    """Issue 25, finding 1: an --overwrite run writes beside the earlier result and puts its file
+    over it only when it has ended whole. SIGKILL and SIGTERM mid-run leave the earlier result
+    (and its .xmf or .nml) byte-identical; SIGTERM names the unfinished run's own file, which is
+    readable; the next --overwrite sweeps what the killed run left and replaces the result."""
+    need_core()
+    if signal.getsignal(signal.SIGINT) == signal.SIG_IGN:  # as in the signal test below
+        signal.signal(signal.SIGINT, signal.default_int_handler)
+    # the earlier result: the hydrostatic tank (130 particles); the overwriting run: the still
+    # tank at dx = 0.05, t_end = 2 s (about 5 s of running at one thread: room for the signal)
+    slow = {"dx": 0.05, "t_end": 2.0, "dt_out": 0.1}
+    if entry == "cli":
+        out = tmp_path / "keep.h5"
+        assert cli("run", CASE, *TINY, "-o", out, "-q").returncode == 0
+        args = [sys.executable, "-m", "sph2p", "run", "still_water", "--set"]
+        args += [f"{k}={v}" for k, v in slow.items()] + ["--threads", "1", "-q"]
+        temp, kept = "keep.h5.{pid}.*.tmp", tmp_path / "keep.unfinished.h5"
+    else:
+        out = tmp_path / "keep.sphraw"
+        assert solver(case_file(tmp_path), "-o", out, "--quiet").returncode == 0
+        still = sph2p.Case.load("still_water").set(**slow)
+        nml = tmp_path / "still.nml"
+        still.write_namelist(nml)
+        args = [solver_exe(), str(nml), "--threads", "1", "--quiet"]
+        temp, kept = "keep.sphraw.{pid}.overwrite.tmp", tmp_path / "keep.unfinished.sphraw"
+    before = hashes(tmp_path)
+    first = out.stat().st_size
+    for sig in (signal.SIGKILL, signal.SIGTERM):
+        proc = subprocess.Popen(
+            [*args, "-o", str(out), "--overwrite"], stderr=subprocess.PIPE, text=True
+        )
+        try:
+            _wait_for(temp.format(pid=proc.pid), tmp_path, 2 * first)  # well under way beside it
+        finally:
+            proc.send_signal(sig)
+            _, err = proc.communicate(timeout=60)
+        assert proc.returncode in (-sig, 128 + sig), (proc.returncode, err)
+        now = hashes(tmp_path)
+        assert {k: now.get(k) for k in before} == before  # byte for byte, .xmf / .nml included
+        assert sph2p.open(out).case["name"] == CASE
+        if sig == signal.SIGTERM:
+            assert proc.returncode == 128 + sig and "unchanged" in err and kept.name in err, err
+            assert len(sph2p.open(kept)) >= 1 and sph2p.open(kept).case["name"] == "still_water"
+    # the SIGKILL left its temporary file (it cannot be caught) and its lock; a finished
+    # --overwrite sweeps both and replaces the result
+    if entry == "cli":
+        r = cli(
+            "run", "still_water", "--set", "dx=0.05", "t_end=0.1", "-o", out, "--overwrite", "-q"
+        )
+    else:
+        short = tmp_path / "short.nml"
+        sph2p.Case.load("still_water").set(**{**slow, "t_end": 0.1}).write_namelist(short)
+        r = solver(short, "-o", out, "--overwrite", "--quiet")
+    assert r.returncode == 0, r.stderr
+    assert _leftovers(tmp_path) == [], _leftovers(tmp_path)
+    assert sph2p.open(out).case["name"] == "still_water"
 
 
 def test_a_killed_runs_lock_is_stale_and_replaced(tmp_path):
