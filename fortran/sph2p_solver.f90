@@ -141,8 +141,14 @@ program sph2p_solver
   if (casefile == '') call fail(2, USAGE)
   quiet = quiet .or. .not. root  ! the progress lines: rank 0's
   if (.not. have_out) outfile = 'out.sphraw'
-  if (directory_name(outfile)) call fail(2, trim(outfile)//': is a directory, not an output file; give a '// &
-                                         'file name inside it, e.g. -o '//trim(outfile)//'/run.sphraw')
+  if (directory_name(outfile)) then
+    arg = outfile
+    if (len_trim(arg) > 0) then
+      if (arg(len_trim(arg):len_trim(arg)) /= '/') arg = trim(arg)//'/'
+    end if
+    call fail(2, trim(outfile)//': is a directory, not an output file; give a file name inside it, e.g. -o '// &
+              trim(arg)//'run.sphraw')
+  end if
   nmlfile = trim(outfile)//'.nml'
   lockfile = trim(outfile)//'.lock'
   if (nthreads > 0) then

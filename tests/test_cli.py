@@ -212,3 +212,33 @@ def test_plot_of_a_frame_with_a_nan_position_draws_the_rest(tmp_path):
 
     fig = snapshot(sph2p.open(path).frame(0), "p")
     assert "1 particles with a non-finite position left out" in fig.axes[0].get_title()
+
+
+@pytest.mark.parametrize(
+    "key, value", [("dx", "abc"), ("tank_width", "wide"), ("tank_height", None), ("dx", 1e400)]
+)
+def test_plot_of_a_file_with_a_damaged_case_value_draws_the_particles(key, value, tmp_path):
+    """Issue 25, finding 8: a file whose case record holds a string, null or inf where a length
+    belongs was an internal error (exit 1: "could not convert string to float"); the picture
+    now takes its extent and marker size from the particles. The axes must hold every particle
+    (the fallback extent is the particles' bounding box and two spacings)."""
+    n = 10
+    path = tmp_path / "bad.h5"
+    case = {"name": "bad", "dx": 0.1, "tank_width": 1.0, "tank_height": 1.0, key: value}
+    w = H5Writer(path, case, n)
+    rng = np.random.default_rng(1)
+    d = {k: rng.random(n) for k in FLOAT_FIELDS}
+    d["x"] = 3.0 + d["x"]  # beyond the record's tank: the extent must come from the particles
+    d["phase"] = np.ones(n, np.int8)
+    w.write_frame(0.0, 0, d)
+    w.close()
+    r = cli("plot", str(path), "-o", str(tmp_path / "bad.png"))
+    assert r.returncode == 0, r.stderr
+    assert (tmp_path / "bad.png").stat().st_size > 0
+    from sph2p.plots import snapshot
+
+    ax = snapshot(sph2p.open(path).frame(0), "p").axes[0]
+    (xlo, xhi), (ylo, yhi) = ax.get_xlim(), ax.get_ylim()
+    assert (
+        xlo <= d["x"].min() and xhi >= d["x"].max() and ylo <= d["y"].min() and yhi >= d["y"].max()
+    )

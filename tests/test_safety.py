@@ -739,3 +739,27 @@ def test_solver_with_no_room_at_all_exits_4_not_a_case_error(tmp_path):
         out.parent.mkdir()
         one_line(solver(nml, "-o", out, "--quiet", preexec=fsize_limit(limit)), 4, "disk is full")
         assert list(out.parent.iterdir()) == []
+
+
+def test_a_new_run_with_no_room_leaves_nothing_and_says_so(tmp_path):
+    """Issue 25, finding 4: `sph2p run` on a nearly full disk exits 4 with one line in sph2p's
+    words and leaves no file. The limits: no room for the header (4 KB, 8 KB: the header of
+    the 1 m tank at its default dx is larger) and room for the header but not frame 0 (60 KB);
+    the line says what is left ("nothing"), not "its 0 complete frames". The same with
+    --overwrite of an earlier result, which stays byte for byte."""
+    need_core()
+    run = ["run", CASE, "--set", "t_end=0.05", "--threads", "1", "-q"]
+    for kb in (4, 8, 60):
+        out = tmp_path / f"new{kb}" / "o.h5"
+        out.parent.mkdir()
+        line = one_line(cli(*run, "-o", out, preexec=fsize_limit(kb * 1024)), 4, "no room")
+        assert "nothing" in line and "0 complete" not in line, line
+        assert list(out.parent.iterdir()) == []
+    out = tmp_path / "old" / "o.h5"
+    out.parent.mkdir()
+    assert cli("run", CASE, *TINY, "-o", out, "-q").returncode == 0
+    before = hashes(out.parent)
+    r = cli(*run, "-o", out, "--overwrite", preexec=fsize_limit(60 * 1024))
+    line = one_line(r, 4, "no room to write frame 000000")
+    assert "new run's file beside it is removed" in line and "unchanged" in line, line
+    assert hashes(out.parent) == before

@@ -523,7 +523,16 @@ class H5Writer:
 
     # --- frames
     def _reserve(self, nbytes: int, what: str) -> None:
-        keeps = f"its {self.n_frames} complete frames"
+        if self.n_frames == 0 and (self._created or self._replaces):
+            # a new output (or an overwrite's file beside the earlier one) without a complete
+            # frame is removed when the writer closes: say so, not "its 0 complete frames"
+            keeps = (
+                "nothing (the new run's file beside it is removed)"
+                if self._replaces
+                else "nothing: it is removed"
+            )
+        else:
+            keeps = f"its {_frames(self.n_frames)}"
         reserve(self._file, nbytes, what, keeps, name=self.path)
 
     def _frame_bytes(self) -> int:

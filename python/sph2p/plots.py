@@ -12,6 +12,7 @@ Each returns the matplotlib ``Figure``; with ``path`` it is also saved (PNG by e
 
 from __future__ import annotations
 
+import math
 import os
 from collections.abc import Mapping, Sequence
 from typing import Any
@@ -84,9 +85,21 @@ class _Picked(dict):
         self.failed = getattr(frame, "failed", None)
 
 
+def _length(case: Mapping[str, Any] | None, key: str) -> float | None:
+    """``case[key]`` as a positive finite length, or None: a file's case record may be damaged
+    (a string, null or inf where a number belongs), and the picture then falls back on the
+    particles themselves instead of failing."""
+    value = case.get(key) if case else None
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        return None
+    value = float(value)
+    return value if math.isfinite(value) and value > 0 else None
+
+
 def _spacing(frame: Any, case: Mapping[str, Any] | None) -> float:
-    if case and case.get("dx"):
-        return float(case["dx"])
+    dx = _length(case, "dx")
+    if dx is not None:
+        return dx
     x, y = frame["x"], frame["y"]
     fl = frame["phase"] > 0
     n = max(int(fl.sum()), 1)
@@ -152,9 +165,10 @@ def snapshot(
         fig = ax.figure
     dx = _spacing(frame, case)
     pad = 2 * dx
-    if case and case.get("tank_width"):
-        xlo, xhi = min(x.min(initial=0.0), 0.0) - pad, max(x.max(initial=0.0), case["tank_width"])
-        ylo, yhi = min(y.min(initial=0.0), 0.0) - pad, max(y.max(initial=0.0), case["tank_height"])
+    width, height = _length(case, "tank_width"), _length(case, "tank_height")
+    if width is not None and height is not None:
+        xlo, xhi = min(x.min(initial=0.0), 0.0) - pad, max(x.max(initial=0.0), width)
+        ylo, yhi = min(y.min(initial=0.0), 0.0) - pad, max(y.max(initial=0.0), height)
         xhi += pad
         yhi += pad
     else:

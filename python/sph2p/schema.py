@@ -969,7 +969,10 @@ def coerce(p: Param, value: Any, *, index: int | None = None) -> Any:
     label = p.name if index is None else f"{p.name}({index})"
     if isinstance(value, str) and p.kind != "str":
         value = parse_value(p, value)
-    where = f"{label} = {value!r}"
+    shown = repr(value)
+    if isinstance(value, int) and len(shown) > 40:  # 10**400: 401 digits tell a reader nothing
+        shown = f"{shown[:12]}...({len(shown)} characters)"
+    where = f"{label} = {shown}"
     if p.kind == "str":
         if not isinstance(value, str):
             raise CaseError(f"{where}: expected a string", param=p.name, value=value)
