@@ -30,6 +30,7 @@ module sph2p_api
   use sph2p_run, only: case_of_arrays, case_resolve, init_arrays, advance_arrays, session_t, session_open, &
                        session_put, session_same, session_advance, session_get, SESSION_MAGIC
   use sph2p_comm, only: comm_t
+  use sph2p_case, only: case_parse
   use sph2p_solids, only: solids_t, solids_build, solid_pose, pose_apply
   ! built twice (meson.build): sph2p._core with the serial stub of this module
   ! (fortran/sph2p_mpi_stub.f90), sph2p._core_mpi with the decomposition (fortran/sph2p_mpi.f90)
@@ -40,7 +41,7 @@ module sph2p_api
   public :: layout, defaults, resolve, init_particles, advance, sim_open, sim_advance, sim_close, &
             plan, output_times, call_steps, &
             kernel_eval, neighbour_count, interface_geometry, list_check, pair_rates, filter_once, &
-            solid_place, solid_outline
+            solid_place, solid_outline, case_text
 
 contains
 
@@ -122,6 +123,65 @@ contains
     end if
     ierr = ie; errmsg = msg
   end subroutine case_solids
+
+  !> The case the text of a case file holds, read by the core's own reader (the one sph2p-solver
+  !> uses: sph2p_case's case_parse), into rv(nr), iv(ni), not validated. text(nt) and source(ns)
+  !> are the file's bytes and its name for messages (character codes 0..255; a case crosses as
+  !> numbers here too). Python reads every case file through this as well as through its own
+  !> parser and refuses a file the two read differently, so both entry points give a file one
+  !> verdict. ierr = 1 (case) with the core's message for a file it refuses.
+  subroutine case_text(nt, text, ns, source, nr, rv, ni, iv, ierr, errmsg)
+    integer(c_int), intent(in) :: nt, ns, nr, ni
+    integer(c_int), intent(in) :: text(nt), source(ns)
+    real(c_double), intent(inout) :: rv(nr)
+    integer(c_int), intent(inout) :: iv(ni)
+    integer(c_int), intent(out) :: ierr
+    character(len=512), intent(out) :: errmsg
+    integer, parameter :: LINE_MAX = 4096
+    character(len=LINE_MAX), allocatable :: lines(:)
+    character(len=:), allocatable :: name
+    type(case_t) :: c
+    real(dp) :: r(NR_CORE)
+    integer :: k(NI_CORE), nl, i, col, stat, ie
+    character(len=MSG_LEN) :: msg
+    call check_lengths(nr, ni, ierr, errmsg)
+    if (ierr /= ERR_OK) return
+    allocate (character(len=ns) :: name, stat=stat)
+    if (stat == 0) then
+      do i = 1, ns
+        name(i:i) = achar(source(i))
+      end do
+      nl = 1
+      do i = 1, nt
+        if (text(i) == 10) nl = nl + 1
+      end do
+      allocate (lines(nl), stat=stat)
+    end if
+    if (stat /= 0) then
+      ierr = ERR_ALLOC; errmsg = 'cannot hold the case text in memory'; return
+    end if
+    lines = ''; nl = 1; col = 0
+    do i = 1, nt
+      if (text(i) == 10) then
+        nl = nl + 1; col = 0; cycle
+      end if
+      if (text(i) == 13 .and. i < nt) then
+        if (text(i + 1) == 10) cycle  ! a CRLF line end
+      end if
+      col = col + 1
+      if (col > LINE_MAX) then
+        ierr = ERR_CASE
+        errmsg = name//': line '//int_str(nl)//' is longer than '//int_str(LINE_MAX)//' characters'
+        return
+      end if
+      lines(nl) (col:col) = achar(text(i))
+    end do
+    call case_parse(lines, name, c, ie, msg)
+    ierr = ie; errmsg = msg
+    if (ie /= ERR_OK) return
+    call case_to_arrays(c, r, k)
+    rv = r; iv = k
+  end subroutine case_text
 
   !> Lengths of the case arrays (nr reals, ni integers) and of info and prof.
   subroutine layout(nr, ni, ninfo_, nprof_)

@@ -518,7 +518,7 @@ contains
     end if
     if (.not. (dt > 1.0e-14_dp*max(1.0_dp, st%t))) then
       st%ierr = ERR_SOLVER; st%info(INFO_FAIL_KIND) = FAIL_TIME_STEP
-      write (st%msg, '(a,i0,a,es12.5,a,es10.3,a)') 'step ', st%nstep + 1, ', t = ', st%t, &
+      write (st%msg, '(a,i0,a,es12.5,a,es11.3e3,a)') 'step ', st%nstep + 1, ', t = ', st%t, &
         ' s: the time step collapsed (dt = ', dt, ' s)'
       bad = -1
     end if

@@ -8,8 +8,8 @@ module sph2p_params
   use sph2p_kinds, only: dp, ERR_OK, ERR_CASE, MSG_LEN, real_str, int_str
   implicit none
   private
-  public :: case_t, MAXB, MAXV, params_check, rules_check, params_unresolved, case_to_arrays, &
-            case_from_arrays
+  public :: case_t, MAXB, MAXV, NAME_CHARS, params_check, rules_check, params_unresolved, case_to_arrays, &
+            case_from_arrays, param_syntax
   public :: NR, NI, NINFO, NPROF, NFAIL
   public :: RV_DX, RV_T_END, RV_DT_OUT, RV_CFL_ADVECTIVE, RV_NEIGHBOUR_SKIN, RV_H_OVER_DX, RV_GRAVITY, &
             RV_BODY_FORCE_X, RV_BODY_FORCE_Y, RV_CFL, RV_DELTA, RV_RIEMANN_ETA, RV_XSPH, &
@@ -61,6 +61,8 @@ module sph2p_params
 
   integer, parameter :: MAXB = 16  !< length of the block_* arrays
   integer, parameter :: MAXV = 64  !< length of the vertex_* arrays
+  !> the characters of a case's name (schema.NAME_CHARS)
+  character(len=*), parameter :: NAME_CHARS = 'ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789_.+-'
   ! scheme
   integer, parameter :: SCHEME_PAPER = 1, SCHEME_RIEMANN = 2
   character(len=*), parameter :: SCHEME_NAMES(2) = [character(len=32) :: 'paper', 'riemann']
@@ -1668,4 +1670,48 @@ contains
     c%probe_phase = iv(IV_PROBE_PHASE:IV_PROBE_PHASE + MAXB - 1)
     c%probe_solid = iv(IV_PROBE_SOLID:IV_PROBE_SOLID + MAXB - 1)
   end subroutine case_from_arrays
+
+  !> The kind of the parameter called name (lower case): 'r' real, 'i' integer, 'l' logical,
+  !> 's' string, ' ' no parameter; and its array length (0: a scalar).
+  pure subroutine param_syntax(name, kind, length)
+    character(len=*), intent(in) :: name
+    character, intent(out) :: kind
+    integer, intent(out) :: length
+    kind = ' '; length = 0
+    select case (name)
+    case ('name', 'scheme', 'integrator', 'time_stepping', 'kernel', 'density_filter', &
+          'density_diffusion', 'interface_model', 'air_pressure_form', 'csf_weight', 'curvature', &
+          'wall_model', 'wall_slip', 'wall_slip_left', 'wall_slip_right', 'wall_slip_bottom', &
+          'wall_slip_top')
+      kind = 's'
+    case ('dx', 't_end', 'dt_out', 'cfl_advective', 'neighbour_skin', 'h_over_dx', 'gravity', &
+          'body_force_x', 'body_force_y', 'cfl', 'delta', 'riemann_eta', 'xsph', 'background_pressure', &
+          'air_transport', 'alpha', 'alpha_air', 'mu_water', 'mu_air', 'rho0_water', 'rho0_air', &
+          'gamma_water', 'gamma_air', 'c0_water', 'c0_factor', 'c0_air', 'c0_air_factor', 'h_ref', &
+          'ambient_pressure', 'interface_eps', 'sigma', 'normal_eps', 'diffusivity', 'diffusivity_air', &
+          'conc_c0', 'conc_x0', 'conc_y0', 'conc_sigma0', 'tank_width', 'tank_height', 'wall_spacing', &
+          'lid_velocity', 'wall_velocity_left', 'wall_velocity_right', 'wall_velocity_bottom', &
+          'wall_velocity_top', 'rho_min_ratio', 'rho_max_ratio')
+      kind = 'r'
+    case ('shepard_every', 'conc_phase')
+      kind = 'i'
+    case ('transport_velocity', 'grad_correction', 'laminar', 'concentration', 'wall_left', 'wall_right', &
+          'wall_bottom', 'wall_top', 'periodic_x', 'periodic_y', 'fill_air')
+      kind = 'l'
+    case ('block_shape', 'solid_shape', 'solid_motion', 'probe_kind')
+      kind = 's'; length = 16
+    case ('block_phase', 'block_mode', 'solid_first', 'solid_last', 'probe_phase', 'probe_solid')
+      kind = 'i'; length = 16
+    case ('block_x0', 'block_y0', 'block_x1', 'block_y1', 'block_r', 'block_eps', 'solid_x0', 'solid_y0', &
+          'solid_x1', 'solid_y1', 'solid_r', 'solid_u', 'solid_v', 'solid_omega', 'solid_t0', 'solid_t1', &
+          'solid_ramp', 'solid_ax', 'solid_ay', 'solid_atheta', 'solid_period', 'solid_xc', 'solid_yc', &
+          'probe_x', 'probe_y', 'probe_size')
+      kind = 'r'; length = 16
+    case ('solid_hollow')
+      kind = 'l'; length = 16
+    case ('vertex_x', 'vertex_y')
+      kind = 'r'; length = 64
+    end select
+  end subroutine param_syntax
+
 end module sph2p_params

@@ -30,8 +30,8 @@ program sph2p_solver
                         MARK_END => RAW_MARK_END, MARK_FRAME_CARRY => RAW_MARK_FRAME_CARRY, MAGIC => RAW_MAGIC
   use sph2p_posix, only: c_exit, c_getpid, c_gethostname, c_open, c_write, c_close, c_flock, c_unlink, &
                          c_rename, c_link, c_isatty, c_realpath
-  use sph2p_kinds, only: dp, i8, ERR_OK, ERR_CASE, ERR_SOLVER, ERR_ALLOC, ERR_IO, MSG_LEN, int_str
-  use sph2p_case, only: case_t, case_write, MAXB, MAXV
+  use sph2p_kinds, only: dp, i8, ERR_OK, ERR_SOLVER, ERR_ALLOC, ERR_IO, MSG_LEN, int_str
+  use sph2p_case, only: case_t, case_write
   use sph2p_model, only: model_t
   use sph2p_run, only: load_case, init_arrays, advance_arrays
   use sph2p_integrator, only: wtime
@@ -146,8 +146,8 @@ program sph2p_solver
     if (len_trim(arg) > 0) then
       if (arg(len_trim(arg):len_trim(arg)) /= '/') arg = trim(arg)//'/'
     end if
-    call fail(2, trim(outfile)//': is a directory, not an output file; give a file name inside it, e.g. -o '// &
-              trim(arg)//'run.sphraw')
+    call fail(2, trim(outfile)//': is a directory, not an output file; give a file name inside it, '// &
+              'e.g. -o '//trim(arg)//'run.sphraw')
   end if
   nmlfile = trim(outfile)//'.nml'
   lockfile = trim(outfile)//'.lock'
@@ -160,7 +160,6 @@ program sph2p_solver
   if (check_only) then  ! read and check the case, say what a run would be, write nothing
     call load_case(casefile, c, m, nf, nw, ierr, msg)
     if (ierr /= ERR_OK) then
-     if (ierr == ERR_CASE .and. index(msg, 'cannot read namelist') == 1) call diagnose_namelist(casefile, msg)
       call fail(status_of(ierr), msg)
     end if
     call plan_lines()
@@ -184,7 +183,6 @@ program sph2p_solver
 
   call load_case(casefile, c, m, nf, nw, ierr, msg)
   if (ierr /= ERR_OK) then
-    if (ierr == ERR_CASE .and. index(msg, 'cannot read namelist') == 1) call diagnose_namelist(casefile, msg)
     call fail(status_of(ierr), msg)
   end if
   n = nf + nw
@@ -207,6 +205,9 @@ program sph2p_solver
       124.0_dp*real(n, dp)/2.0_dp**20, ' MiB); increase dx'
     call fail(4, msg)
   end if
+  ! the carried rates: the core fills the fluid's rows; the walls' stay 0 (they were left as the
+  ! allocation found them, so the stream's bytes differed between runs and rank counts)
+  carry = 0.0_dp
   call init_arrays(c, m, n, x, y, vx, vy, rho, p, mass, conc, phase, ierr, msg)
   if (ierr /= ERR_OK) call fail(status_of(ierr), msg)
   if (.not. all(rho == rho)) call fail(4, 'the initial state could not be built (out of memory); increase dx')
@@ -741,121 +742,6 @@ contains
     if (lock_fd >= 0) r = c_close(lock_fd)
     lock_fd = -1
   end subroutine release_lock
-
-  !> After gfortran's namelist read failed: find the first assignment of the case file that does not
-  !> read on its own and name it (gfortran's own message for a bad value is often "End of file").
-  subroutine diagnose_namelist(path, emsg)
-    character(len=*), intent(in) :: path
-    character(len=MSG_LEN), intent(inout) :: emsg
-    include 'sph2p_nml_decl.inc'
-    character(len=8192) :: body, item
-    integer :: line_of(8192), starts(1024), nstart, ul, lineno, i, j, blen, ios2, q, e, it
-    character(len=4096) :: line
-    character(len=400) :: iom2
-    character(len=256) :: key, word
-    character :: quote
-    logical :: inside, done
-    body = ''; blen = 0; inside = .false.; done = .false.; lineno = 0
-    open (newunit=ul, file=path, status='old', action='read', iostat=ios2)
-    if (ios2 /= 0) return
-    do while (.not. done)
-      read (ul, '(a)', iostat=ios2) line
-      if (ios2 /= 0) exit
-      lineno = lineno + 1
-      ! strip a comment (a '!' outside quotes) and find the group's start and end
-      quote = ' '
-      do i = 1, len_trim(line)
-        if (quote /= ' ') then
-          if (line(i:i) == quote) quote = ' '
-          cycle
-        end if
-        select case (line(i:i))
-        case ("'", '"')
-          quote = line(i:i)
-        case ('!')
-          line(i:) = ''; exit
-        case ('&')
-          if (.not. inside) then
-            inside = .true.; line(1:i + 5) = ''  ! '&sph2p'
-          end if
-        case ('/')
-          if (inside) then
-            line(i:) = ''; done = .true.; exit
-          end if
-        end select
-      end do
-      if (.not. inside) cycle
-      j = len_trim(line)
-      if (blen + j + 1 > len(body)) exit
-      body(blen + 1:blen + j + 1) = line(1:j)//' '
-      line_of(blen + 1:blen + j + 1) = lineno
-      blen = blen + j + 1
-    end do
-    close (ul)
-    ! items start at the name before each '=' outside quotes
-    nstart = 0; quote = ' '
-    do i = 1, blen
-      if (quote /= ' ') then
-        if (body(i:i) == quote) quote = ' '
-        cycle
-      end if
-      if (body(i:i) == "'" .or. body(i:i) == '"') then
-        quote = body(i:i); cycle
-      end if
-      if (body(i:i) /= '=') cycle
-      j = i - 1
-      do while (j > 0)
-        if (body(j:j) /= ' ') exit
-        j = j - 1
-      end do
-      do while (j > 0)
-        if (index('abcdefghijklmnopqrstuvwxyzABCDEFGHIJKLMNOPQRSTUVWXYZ0123456789_()%', body(j:j)) == 0) exit
-        j = j - 1
-      end do
-      if (nstart < size(starts)) then
-        nstart = nstart + 1; starts(nstart) = j + 1
-      end if
-    end do
-    do it = 1, nstart
-      e = blen
-      if (it < nstart) e = starts(it + 1) - 1
-      item = adjustl(body(starts(it):e))
-      j = len_trim(item)
-      if (j > 0) then  ! the separating comma belongs to no value
-        if (item(j:j) == ',') item(j:j) = ' '
-      end if
-      ! a namelist read from an internal file: the group around the one item
-      write (line, '(a)') '&sph2p '//trim(item)//' /'
-      read (line, nml=sph2p, iostat=ios2, iomsg=iom2)
-      if (ios2 == 0) cycle
-      q = index(item, '=')
-      ! gfortran says "Cannot match namelist object name X" both for an unknown name X and for a
-      ! value X it cannot read: it is an unknown name only when X is the item's name
-      key = lower(adjustl(item(1:q - 1)))
-      if (index(key, '(') > 0) key = key(1:index(key, '(') - 1)
-      i = index(iom2, 'object name ')
-      word = ''
-      if (i > 0) word = lower(adjustl(iom2(i + 12:)))
-      if (i > 0 .and. trim(word) == trim(key)) then
-        write (emsg, '(a,a,a,i0,a,a)') 'unknown parameter ', trim(adjustl(item(1:q - 1))), ' (line ', &
-          line_of(starts(it)), ' of ', trim(path)//'); `sph2p params CASE` lists the names'
-      else
-        write (emsg, '(a,a,a,a,a,i0,a,a)') 'the value of ', trim(adjustl(item(1:q - 1))), &
-          ' cannot be read: ', trim(item), ' (line ', line_of(starts(it)), ' of ', trim(path)//')'
-      end if
-      return
-    end do
-  end subroutine diagnose_namelist
-
-  pure function lower(s) result(r)
-    character(len=*), intent(in) :: s
-    character(len=len(s)) :: r
-    integer :: i
-    r = s
-    do i = 1, len(s)
-      if (s(i:i) >= 'A' .and. s(i:i) <= 'Z') r(i:i) = achar(iachar(s(i:i)) + 32)
-    end do
-  end function lower
 
   !> One line on stderr, the lock removed, then exit with `code` (no ERROR STOP banner or backtrace).
   !> On several ranks a failure every rank meets alike is printed by rank 0 and all exit; one met by

@@ -218,7 +218,7 @@ def test_plot_of_a_frame_with_a_nan_position_draws_the_rest(tmp_path):
     "key, value", [("dx", "abc"), ("tank_width", "wide"), ("tank_height", None), ("dx", 1e400)]
 )
 def test_plot_of_a_file_with_a_damaged_case_value_draws_the_particles(key, value, tmp_path):
-    """Issue 25, finding 8: a file whose case record holds a string, null or inf where a length
+    """A file whose case record holds a string, null or inf where a length
     belongs was an internal error (exit 1: "could not convert string to float"); the picture
     now takes its extent and marker size from the particles. The axes must hold every particle
     (the fallback extent is the particles' bounding box and two spacings)."""

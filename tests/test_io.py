@@ -301,3 +301,31 @@ def test_nan_injected_is_caught_and_last_good_frame_kept(tmp_path):
     res = sph2p.open(out)
     assert len(res) >= 1 and res.failed
     assert res.last().failed == res.failed
+
+
+def test_the_xdmf_costs_the_same_for_every_frame(tmp_path):
+    """Output cost linear in the frame count: the .xmf is written whole once per run and then grows
+    by one grid per frame (it was rewritten whole after every frame, so 1,600 frames cost 57 times
+    what 50 did per frame). Counted in bytes, not timed: after frame 1 every frame adds the same
+    number of bytes (but for its time's digits), whatever the count before it; and the file is a
+    valid XDMF of every frame."""
+    path = tmp_path / "many.h5"
+    w = H5Writer(path, CASE, N)
+    rng = np.random.default_rng(3)
+    d = {k: rng.random(N) for k in FLOAT_FIELDS}
+    d["phase"] = np.ones(N, np.int8)
+    d["conc"] = rng.random(N)
+    added = []
+    for k in range(400):
+        before = w._xmf.bytes_written
+        w.write_frame(0.001 * k, k, d)
+        added.append(w._xmf.bytes_written - before)
+    w.close()
+    assert w._xmf.rewrites == 1
+    # one grid per frame, of the same size but for the digits of its time (up to 17) and name
+    assert max(added[1:]) - min(added[1:]) <= 32, sorted(set(added))
+    assert xdmf_path(path).stat().st_size < 2 * 400 * added[-1]
+    from xml.etree import ElementTree
+
+    grids = ElementTree.parse(xdmf_path(path)).getroot().iter("Grid")
+    assert sum(1 for g in grids if g.get("GridType") != "Collection") == 400

@@ -356,3 +356,118 @@ def sph2p_case_load(path):
     from sph2p import Case
 
     return Case.load(path)
+
+
+# tokens a user (or a slip of the keyboard) puts into a case file; what each mutation inserts
+_FUZZ_TOKENS = (
+    "=",
+    ",",
+    "/",
+    "&sph2p",
+    "'",
+    '"',
+    ".true.",
+    ".false.",
+    "T",
+    "F",
+    "1e400",
+    "-0",
+    "nan",
+    "inf",
+    "abc",
+    "1.0d0",
+    "2*0.1",
+    "dx",
+    "dx(2)",
+    "block_x0(99)",
+    "block_x0(0)",
+    "foo = 1",
+    "!",
+    "3",
+    "0.1,0.2",
+    "'rect'",
+    "''",
+    "'.flse.'",
+    ".tru",
+    "true",
+    "hydrostatic",
+    "'0.1'",
+    "1,",
+    "1 2",
+    "+1",
+    "1.",
+    ".5",
+    "1e-3",
+    "1d5",
+    "3*",
+    "2*'rect'",
+    "(1)",
+    "&end",
+    "&foo",
+    "'a''b'",
+    "T,F",
+)
+
+
+def _mutants(text: str, seed: int, n: int):
+    """``n`` case texts, each ``text`` with 1-3 random edits (a token inserted on a line of its
+    own or after a line, a value replaced, a line doubled, a character dropped)."""
+    import random
+
+    rng = random.Random(seed)
+    lines = text.splitlines()
+    for _ in range(n):
+        out = list(lines)
+        for _ in range(rng.randint(1, 3)):
+            k = rng.randrange(len(out))
+            op = rng.randrange(5)
+            if op == 0:
+                out.insert(k, rng.choice(_FUZZ_TOKENS) + " " + rng.choice(_FUZZ_TOKENS))
+            elif op == 1 and "=" in out[k]:
+                out[k] = out[k].split("=")[0] + "= " + rng.choice(_FUZZ_TOKENS)
+            elif op == 2:
+                out[k] += " " + rng.choice(_FUZZ_TOKENS)
+            elif op == 3:
+                out.insert(k, out[k])
+            elif out[k]:
+                i = rng.randrange(len(out[k]))
+                out[k] = out[k][:i] + out[k][i + 1 :]
+        yield "\n".join(out) + "\n"
+
+
+@pytest.mark.parametrize("name", ["hydrostatic", "dam_break_gate", "sloshing_roll"])
+def test_a_fuzzed_corpus_gets_one_verdict_from_both_readers(tmp_path, name):
+    """`sph2p run` (Python's reader and, through the API, the core's) and
+    sph2p-solver (the core's) accept and refuse the same case files. 150 seeded mutants of a
+    bundled case each (blocks, solids, probes and a rolling tank among them); a refusal is exit
+    2 with one line, or 4 where the solver finds the lattice too large for memory (Python says
+    so as a case error). Before the core's lexical check and the solver's GNU runtime mode, 12
+    of 200 mutants of the tank alone were read differently (a second value after an indexed
+    element, an unquoted string, a quoted logical, text around the group)."""
+    import shutil
+    import subprocess
+
+    from sph2p.case import case_path
+
+    exe = shutil.which("sph2p-solver")
+    if exe is None:
+        pytest.skip("sph2p-solver not on PATH")
+    base = case_path(name).read_text()
+    differ = []
+    for k, text in enumerate(_mutants(base, seed=25, n=150)):
+        path = tmp_path / f"m{k}.nml"
+        path.write_text(text)
+        try:
+            sph2p_case_load(path)
+            python = "accepts"
+        except CaseError:
+            python = "refuses"
+        r = subprocess.run(
+            [exe, str(path), "--check", "--quiet"], capture_output=True, text=True, check=False
+        )
+        assert r.returncode in (0, 2, 4), (r.returncode, r.stderr)
+        assert r.returncode == 0 or len(r.stderr.strip().splitlines()) == 1, r.stderr
+        solver = "accepts" if r.returncode == 0 else "refuses"
+        if python != solver:
+            differ.append(f"{path.name}: Python {python}, the solver {solver}: {r.stderr.strip()}")
+    assert differ == [], "\n".join(differ)

@@ -337,16 +337,22 @@ def test_probes_print_and_plot(column, tmp_path):
     assert fig.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
-def test_convert_warns_of_a_probe_the_solver_accepted(tmp_path):
-    """sph2p-solver does not check probes (they are not its business): a probe outside the tank
-    runs, and `sph2p convert` says what the case check refuses; its series are NaN."""
+def test_the_solver_refuses_a_bad_probe_as_python_does_and_convert_warns_of_an_old_one(tmp_path):
+    """The probes' checks are the core's (sph2p_case's probes_check): sph2p-solver refuses a probe
+    outside the tank with Python's words and exit 2 (before, it ran, and its series were NaN). A
+    stream written before that check (its header holds the bad probe) still converts: `sph2p
+    convert` says what the case check refuses, and the series are NaN."""
     need_core()
     case = sph2p.Case.load("hydrostatic").set(dx=0.05, t_end=0.05, dt_out=0.05)
     text = case.namelist_text().replace("probe_kind = ''", "probe_kind = 'gauge'", 1)
-    text = text.replace("probe_x = 0.0", "probe_x = 3.0", 1)
-    assert "probe_kind = 'gauge'" in text and "probe_x = 3.0" in text
+    bad = text.replace("probe_x = 0.0", "probe_x = 3.0", 1)
+    assert "probe_kind = 'gauge'" in bad and "probe_x = 3.0" in bad
     nml = tmp_path / "bad.nml"
-    nml.write_text(text)
+    nml.write_text(bad)
+    with pytest.raises(sph2p.CaseError) as e:
+        sph2p.Case.load(nml)
+    said = "probe_x(1) = 3.0: probe 1 must lie inside the tank, 0 <= value <= tank_width = 1.0 m"
+    assert said in str(e.value) and e.value.param == "probe_x"
     raw = tmp_path / "bad.sphraw"
     r = subprocess.run(
         [solver_exe(), nml, "-o", raw, "--threads", "1", "--quiet"],
@@ -355,7 +361,23 @@ def test_convert_warns_of_a_probe_the_solver_accepted(tmp_path):
         timeout=300,
         check=False,
     )
+    assert r.returncode == 2 and r.stderr.strip() == f"sph2p-solver: {said}", r.stderr
+    assert not raw.exists()
+    # a stream of the same case with the gauge at x = 0.5 m, its header then given x = 3.0 m (the
+    # same length of text): what an earlier solver wrote
+    good = tmp_path / "good.nml"
+    good.write_text(text.replace("probe_x = 0.0", "probe_x = 0.5", 1))
+    r = subprocess.run(
+        [solver_exe(), good, "-o", raw, "--threads", "1", "--quiet"],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        check=False,
+    )
     assert r.returncode == 0, r.stderr
+    data = raw.read_bytes()
+    assert data.count(b"PROBE_X= 0.5000") == 1
+    raw.write_bytes(data.replace(b"PROBE_X= 0.5000", b"PROBE_X= 3.0000", 1))
     h5 = tmp_path / "bad.h5"
     r = subprocess.run(cli("convert", raw, h5), capture_output=True, text=True, timeout=300)
     assert r.returncode == 0, r.stderr

@@ -278,21 +278,21 @@ def test_a_second_run_on_the_same_output_is_refused_naming_the_first(tmp_path):
     assert len(res) == 11 and res.times[-1] == 2.0  # the first run's file, whole
 
 
-def _wait_for(pattern: str, folder: Path, nbytes: int, timeout: float = 60.0) -> Path:
-    """The file matching ``pattern`` in ``folder`` once it holds more than ``nbytes``."""
+def _wait_for(pattern: str, folder: Path, frames: int, timeout: float = 60.0) -> Path:
+    """The file matching ``pattern`` in ``folder`` once it holds ``frames`` complete frames."""
     deadline = time.time() + timeout
     while time.time() < deadline:
         for f in folder.glob(pattern):
-            with contextlib.suppress(OSError):
-                if f.stat().st_size > nbytes:
+            with contextlib.suppress(OSError, sph2p.Sph2pError):  # mid-write: look again
+                if len(sph2p.open(f)) >= frames:
                     return f
         time.sleep(0.05)
-    raise AssertionError(f"no {pattern} of more than {nbytes} bytes after {timeout} s")
+    raise AssertionError(f"no {pattern} of {frames} frames after {timeout} s")
 
 
 @pytest.mark.parametrize("entry", ["cli", "solver"])
 def test_a_killed_overwrite_keeps_the_earlier_result_byte_for_byte(entry, tmp_path):
-    """Issue 25, finding 1: an --overwrite run writes beside the earlier result and puts its file
+    """An --overwrite run writes beside the earlier result and puts its file
     over it only when it has ended whole. SIGKILL and SIGTERM mid-run leave the earlier result
     (and its .xmf or .nml) byte-identical; SIGTERM names the unfinished run's own file, which is
     readable; the next --overwrite sweeps what the killed run left and replaces the result."""
@@ -317,13 +317,12 @@ def test_a_killed_overwrite_keeps_the_earlier_result_byte_for_byte(entry, tmp_pa
         args = [solver_exe(), str(nml), "--threads", "1", "--quiet"]
         temp, kept = "keep.sphraw.{pid}.overwrite.tmp", tmp_path / "keep.unfinished.sphraw"
     before = hashes(tmp_path)
-    first = out.stat().st_size
     for sig in (signal.SIGKILL, signal.SIGTERM):
         proc = subprocess.Popen(
             [*args, "-o", str(out), "--overwrite"], stderr=subprocess.PIPE, text=True
         )
         try:
-            _wait_for(temp.format(pid=proc.pid), tmp_path, 2 * first)  # well under way beside it
+            _wait_for(temp.format(pid=proc.pid), tmp_path, 2)  # well under way beside it
         finally:
             proc.send_signal(sig)
             _, err = proc.communicate(timeout=60)
@@ -597,7 +596,9 @@ def test_absurd_values_and_crafted_files_are_case_errors(tmp_path, capsys):
 def test_every_solver_error_is_one_line_with_the_cli_status(tmp_path):
     bad = tmp_path / "bad.nml"
     bad.write_text('&sph2p\n  name = "bad"\n  dx = "abc"\n/\n')
-    one_line(solver(bad, "-o", tmp_path / "a.sphraw"), 2, "the value of dx cannot be read")
+    one_line(
+        solver(bad, "-o", tmp_path / "a.sphraw"), 2, 'dx = "abc" (line 3): expected a real number'
+    )
     bad.write_text("&sph2p\n  dxx = 0.1\n/\n")
     one_line(solver(bad, "-o", tmp_path / "b.sphraw"), 2, "unknown parameter dxx")
     one_line(solver(tmp_path / "missing.nml"), 2, "does not exist")
@@ -742,7 +743,7 @@ def test_solver_with_no_room_at_all_exits_4_not_a_case_error(tmp_path):
 
 
 def test_a_new_run_with_no_room_leaves_nothing_and_says_so(tmp_path):
-    """Issue 25, finding 4: `sph2p run` on a nearly full disk exits 4 with one line in sph2p's
+    """`sph2p run` on a nearly full disk exits 4 with one line in sph2p's
     words and leaves no file. The limits: no room for the header (4 KB, 8 KB: the header of
     the 1 m tank at its default dx is larger) and room for the header but not frame 0 (60 KB);
     the line says what is left ("nothing"), not "its 0 complete frames". The same with

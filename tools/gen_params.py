@@ -271,11 +271,13 @@ def fortran_module() -> str:
             "case_t",
             "MAXB",
             "MAXV",
+            "NAME_CHARS",
             "params_check",
             "rules_check",
             "params_unresolved",
             "case_to_arrays",
             "case_from_arrays",
+            "param_syntax",
         ],
     )
     L += wrap_list("  public :: ", ["NR", "NI", "NINFO", "NPROF", "NFAIL"])
@@ -285,6 +287,8 @@ def fortran_module() -> str:
         L += wrap_list("  public :: ", [c for c, _, _ in p.constants()] + [arr])
     L += ["", f"  integer, parameter :: MAXB = {schema.NBLOCKS}  !< length of the block_* arrays"]
     L += [f"  integer, parameter :: MAXV = {schema.NVERTICES}  !< length of the vertex_* arrays"]
+    L += ["  !> the characters of a case's name (schema.NAME_CHARS)"]
+    L += [f"  character(len=*), parameter :: NAME_CHARS = '{schema.NAME_CHARS}'"]
     for p, arr in zip(opts, namearr, strict=True):
         L.append(f"  ! {p.name}")
         L += wrap_list("  integer, parameter :: ", [f"{c} = {k}" for c, k, _ in p.constants()])
@@ -398,8 +402,35 @@ def fortran_module() -> str:
         sl = _slice("IV", name)
         val = f"iv({sl}) /= 0" if p.kind == "bool" else f"iv({sl})"
         L.append(f"    c%{name} = {val}")
-    L += ["  end subroutine case_from_arrays", "end module sph2p_params", ""]
+    L += ["  end subroutine case_from_arrays", ""]
+    L += param_syntax_lines()
+    L += ["end module sph2p_params", ""]
     return "\n".join(L)
+
+
+def param_syntax_lines() -> list[str]:
+    """``param_syntax``: each parameter's kind and array length by name, for the core's lexical
+    check of a case file (sph2p_case), so it knows a real from a logical without a second list."""
+    code = {"real": "r", "int": "i", "bool": "l", "str": "s"}
+    groups: dict[tuple[str, int], list[str]] = {}
+    for p in schema.PARAMS:
+        groups.setdefault((code[p.kind], p.length or 0), []).append(f"'{p.name}'")
+    L = [
+        "  !> The kind of the parameter called name (lower case): 'r' real, 'i' integer, 'l'"
+        " logical,",
+        "  !> 's' string, ' ' no parameter; and its array length (0: a scalar).",
+        "  pure subroutine param_syntax(name, kind, length)",
+        "    character(len=*), intent(in) :: name",
+        "    character, intent(out) :: kind",
+        "    integer, intent(out) :: length",
+        "    kind = ' '; length = 0",
+        "    select case (name)",
+    ]
+    for (k, n), names in groups.items():
+        L += wrap_list("    case (", names[:-1] + [names[-1] + ")"])
+        L.append(f"      kind = '{k}'" + (f"; length = {n}" if n else ""))
+    L += ["    end select", "  end subroutine param_syntax", ""]
+    return L
 
 
 def nml_includes() -> dict[str, str]:

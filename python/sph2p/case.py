@@ -14,13 +14,14 @@ import contextlib
 import io
 import json
 import os
+import warnings
 from collections import OrderedDict
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
 from . import schema
-from .corecase import resolve
+from .corecase import resolve, same_reading
 from .errors import BadFileError, CaseError, CoreNotAvailableError
 
 __all__ = ["Case", "case_path", "cases_dir", "list_cases", "resolve"]
@@ -103,8 +104,10 @@ def parse_namelist_text(
 
     try:
         # f90nml prints tokenizer diagnostics on some malformed input: keep them off stdout.
-        with contextlib.redirect_stdout(io.StringIO()):
-            nml = f90nml.reads(text)
+        # its warnings (a value it drops) are the core reader's refusals (same_reading)
+        with contextlib.redirect_stdout(io.StringIO()), warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            nml = f90nml.reads(_through_group(text))
     except CaseError:  # pragma: no cover
         raise
     except Exception as exc:  # noqa: BLE001 - f90nml raises many kinds on malformed text
@@ -157,6 +160,29 @@ def parse_namelist_text(
         else:
             out[name] = value
     return out
+
+
+def _through_group(text: str) -> str:
+    """``text`` up to the '/' that closes its first group (outside quotes and comments): what
+    follows is ignored, as gfortran's read ignores it (the core's reader, which Python's is held
+    to, refuses a further group there); f90nml would trip on an unclosed quote in it."""
+    quote, comment, i, start = "", False, 0, -1
+    while i < len(text):
+        ch = text[i]
+        if comment:
+            comment = ch != "\n"
+        elif quote:
+            quote = "" if ch == quote else quote
+        elif ch == "!":
+            comment = True
+        elif ch in "'\"":
+            quote = ch
+        elif ch == "&" and start < 0:
+            start = i
+        elif ch == "/" and start >= 0:
+            return text[: i + 1] + "\n"
+        i += 1
+    return text
 
 
 def _apply(params: dict, raw: Mapping[str, Any], source: str) -> None:
@@ -220,6 +246,8 @@ class Case:
         raw = parse_namelist_text(text, source=source)
         case = cls(None, source=source, validate=False)
         _apply(case._params, raw, source)
+        with contextlib.suppress(CoreNotAvailableError):  # no core: Python's reading alone
+            same_reading(case._params, text, source)  # sph2p-solver's reader must read it alike
         if validate:
             case._estimate = _validated(case._params, source)
         return case
@@ -459,10 +487,7 @@ def check(params: Mapping[str, Any]) -> dict[str, int] | None:
     core's particle counts, or None when the compiled core is not available. Whether the memory of
     this machine holds the run is checked before a run starts
     (:func:`sph2p.resources.check_memory`)."""
-    from .probes import check_probes
-
-    schema.validate(params)
-    check_probes(params)
+    schema.validate(params)  # the probes' checks are the core's (resolve: sph2p_case)
     try:
         return resolve(params)[1]
     except CoreNotAvailableError:

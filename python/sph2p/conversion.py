@@ -38,8 +38,8 @@ class Conversion:
     carried: bool
     """Whether the last frame has the integrator's carried rates (an exact resume point)."""
     unreadable_probes: str | None = None
-    """Why the case's probes cannot be read (``sph2p-solver`` does not check them: e.g. a probe
-    outside the tank, whose series are NaN), else None."""
+    """Why the case's probes cannot be read (a stream of an sph2p-solver from before it checked
+    probes: e.g. a probe outside the tank, whose series are NaN), else None."""
 
 
 def convert_raw(
@@ -104,8 +104,8 @@ def convert_raw(
 
 
 def _probe_check(case) -> str | None:
-    """The case checks of the probes (:func:`sph2p.probes.check_probes`) on a converted case: what
-    they refuse, or None."""
+    """The case checks (:func:`sph2p.probes.check_probes`: the core's, the probes' among them) on
+    a converted case: what they refuse, or None."""
     from .probes import check_probes
 
     try:

@@ -11,6 +11,7 @@ the first call). Every routine of the core returns ``ierr`` and a 512-byte ``err
 from __future__ import annotations
 
 import os
+import re
 from typing import Any
 
 from .constants import CONST
@@ -91,6 +92,9 @@ def message(errmsg: Any) -> str:
     return " ".join(str(errmsg).replace("\x00", " ").split())
 
 
+_PARAM_FIRST = re.compile(r"([a-z][a-z0-9_]*)(?:\(\d+\))? = ")
+
+
 def raise_for(ierr: int, errmsg: Any, what: str, **solver: Any) -> None:
     """Turn a nonzero ``ierr`` of the core into the matching exception (``solver``: the fields of a
     :class:`SolverError`, from the core's integer ``info``)."""
@@ -98,7 +102,9 @@ def raise_for(ierr: int, errmsg: Any, what: str, **solver: Any) -> None:
         return
     text = message(errmsg) or f"{what} failed (ierr = {ierr})"
     if ierr == ERR_CASE:
-        raise CaseError(text)
+        # the core's case messages start with the parameter, as Python's do: "name(k) = value: why"
+        m = _PARAM_FIRST.match(text)
+        raise CaseError(text, param=m.group(1) if m else None)
     if ierr == ERR_SOLVER:
         raise SolverError.from_core(text, **solver)
     if ierr == ERR_ALLOC:

@@ -197,74 +197,11 @@ def probes_of(case: Mapping[str, Any]) -> list[Probe]:
 def check_probes(params: Mapping[str, Any]) -> None:
     """Refuse probes that cannot be read (:class:`CaseError` naming the parameter): a probe outside
     the tank, a sensor face that leaves it, and a value given to a slot or a kind that does not use
-    it. Assumes every value is typed and in range (:func:`sph2p.schema.validate`)."""
-    W, H = float(params["tank_width"]), float(params["tank_height"])
-    slack = 1e-9 * max(W, H)
-    for k in range(NPROBES):
-        i = k + 1
-        kind = params["probe_kind"][k]
-        unused = {
-            "": ("probe_x", "probe_y", "probe_size", "probe_phase", "probe_solid"),
-            "pressure": ("probe_phase",),
-            "gauge": ("probe_y", "probe_size", "probe_solid"),
-            "force_x": ("probe_x", "probe_y", "probe_size", "probe_phase"),
-            "force_y": ("probe_x", "probe_y", "probe_size", "probe_phase"),
-            "moment": ("probe_size", "probe_phase"),
-        }[kind]
-        for name in unused:
-            v = params[name][k]
-            if v != schema.BY_NAME[name].default:
-                why = (
-                    f"probe {i} has no probe_kind (set probe_kind({i}) = 'pressure' or 'gauge')"
-                    if not kind
-                    else f"a {kind} probe does not use it"
-                )
-                raise CaseError(
-                    f"{name}({i}) = {schema.show_value(schema.BY_NAME[name], v)}: {why}",
-                    param=name,
-                    value=v,
-                )
-        if not kind:
-            continue
-        solid = params["probe_solid"][k]
-        if kind in LOADS and not solid:
-            raise CaseError(
-                f"probe_solid({i}) = 0: a {kind} probe reads the load on a solid "
-                f"(set probe_solid({i}) to the solid's number)",
-                param="probe_solid",
-                value=solid,
-            )
-        if solid and not params["solid_shape"][solid - 1]:
-            raise CaseError(
-                f"probe_solid({i}) = {solid}: solid {solid} is not defined "
-                f"(set solid_shape({solid}), or probe_solid({i}) = 0 for a sensor fixed in space)",
-                param="probe_solid",
-                value=solid,
-            )
-        x, y = params["probe_x"][k], params["probe_y"][k]
-        if kind in ("force_x", "force_y"):
-            continue
-        checks = [("probe_x", x, "tank_width", W)]
-        if kind in ("pressure", "moment"):
-            checks.append(("probe_y", y, "tank_height", H))
-        for name, v, dim, top in checks:
-            if v < -slack or v > top + slack:
-                raise CaseError(
-                    f"{name}({i}) = {v!r}: probe {i} must lie inside the tank, "
-                    f"0 <= value <= {dim} = {top!r} m",
-                    param=name,
-                    value=v,
-                )
-        size = params["probe_size"][k]
-        if kind == "pressure" and size > 0:
-            ends = _face(x, y, size, W, H, 2)
-            if np.any(ends < -slack) or np.any(ends > np.array([W, H]) + slack):
-                raise CaseError(
-                    f"probe_size({i}) = {size!r}: the face of probe {i} ({size!r} m along the "
-                    f"nearest side of the tank, centred on ({x!r}, {y!r}) m) leaves the tank",
-                    param="probe_size",
-                    value=size,
-                )
+    it. The check is the core's (sph2p_case's probes_check, part of every case check), so
+    sph2p-solver refuses the same probes; this asks the core to check the whole case."""
+    from .corecase import resolve
+
+    resolve(params)
 
 
 # ----------------------------------------------------------------------------- the measures

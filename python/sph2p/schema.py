@@ -63,7 +63,9 @@ NVERTICES = 64
 MAX_PARTICLES = 2**31 - 1
 """Particle counts are int32 in the core."""
 
-_NAME_RE = re.compile(r"^[A-Za-z0-9_.+\-]{1,64}$")
+NAME_CHARS = "ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789_.+-"
+"""The characters of a case's ``name`` (it names files), for Python's check and the core's."""
+_NAME_RE = re.compile("^[" + re.escape(NAME_CHARS) + "]{1,64}$")
 
 
 @dataclass(frozen=True)
