@@ -197,15 +197,16 @@ contains
   !> literal (no NaN or Inf), a logical (t, f, .true., .false., .t., .f., true, false), a string
   !> in quotes (the standard's namelist form; gfortran also takes an unquoted word, f90nml reads
   !> a number there); one value for a scalar or an indexed element (gfortran puts a second value
-  !> in the next element, f90nml drops it), at most the array's length for a whole array; an index
-  !> within the array; no null value (r* or two commas). Unknown names are left to the read.
+  !> in the next element, f90nml drops it), at most the section's length for a section name(i:j)
+  !> and the array's for a whole array; indices within the array; no null value (r* or two
+  !> commas). Unknown names are left to the read.
   subroutine items_check(path, t, o, starts, gs, ge, ierr, msg)
     character(len=*), intent(in) :: path, t, o
     integer, intent(in) :: starts(:), gs, ge
     integer, intent(out) :: ierr
     character(len=MSG_LEN), intent(out) :: msg
     integer, allocatable :: eq(:), ns(:)
-    integer :: ne, k, i, j, p0, p1, a, b, s, nval, rep, idx, length, ios, stat, lpar
+    integer :: ne, k, i, j, p0, p1, a, b, s, nval, rep, idx, idx2, span, length, ios, stat, lpar
     character :: kind
     character(len=64) :: name
     character(len=:), allocatable :: item
@@ -256,21 +257,32 @@ contains
       name = adjustl(name)
       call param_syntax(trim(name), kind, length)
       if (kind == ' ') cycle  ! not a parameter: the read names it
+      idx2 = 0; span = 1
       if (indexed) then
         a = ns(k) + lpar; b = index(t(a:eq(k) - 1), ')') + a - 2
         if (length == 0) then
           call refuse(trim(name)//' is a scalar, not an array: give it without an index')
           return
         end if
+        ! name(i) or the section name(i:j)
+        s = index(t(a:b), ':')
+        if (s > 0) then
+          s = a + s - 1
+          read (t(s + 1:b), *, iostat=ios) idx2
+          if (ios /= 0 .or. verify(trim(adjustl(t(s + 1:b))), '0123456789') /= 0) idx2 = -1
+          b = s - 1
+        end if
         read (t(a:b), *, iostat=ios) idx
-        if (ios /= 0 .or. verify(trim(adjustl(t(a:b))), '0123456789') /= 0) then
-          call refuse('one integer index, e.g. '//trim(name)//'(2) = ...')
+        if (ios /= 0 .or. verify(trim(adjustl(t(a:b))), '0123456789') /= 0 .or. idx2 == -1) then
+          call refuse('one integer index or a section, e.g. '//trim(name)//'(2) or '//trim(name)//'(2:5)')
           return
         end if
-        if (idx < 1 .or. idx > length) then
+        if (s == 0) idx2 = idx
+        if (idx < 1 .or. idx2 > length .or. idx2 < idx) then
           call refuse('the index is outside 1..'//int_str(length))
           return
         end if
+        span = idx2 - idx + 1
       end if
       ! the values: tokens between blanks and commas (a quoted string is one token in t)
       p0 = eq(k) + 1; p1 = ns(k + 1) - 1
@@ -325,8 +337,13 @@ contains
         nval = nval + rep; sep = .false.
         i = j + 1
       end do
-      if (nval > 1 .and. (indexed .or. length == 0)) then
-        call refuse('one value per name or index (write '//trim(name)//'(k) = value for each k)')
+      if (nval > 1 .and. (length == 0 .or. (indexed .and. span == 1))) then
+        call refuse('one value per name or index (write '//trim(name)//'(k) = value for each k, '// &
+                    'or give the section '//trim(name)//'(i:j))')
+        return
+      end if
+      if (indexed .and. nval > span) then
+        call refuse(int_str(nval)//' values for the '//int_str(span)//' elements of the section')
         return
       end if
       if (nval > max(length, 1)) then
@@ -603,7 +620,7 @@ contains
     type(case_t), intent(in) :: c
     integer, intent(out) :: ierr
     character(len=MSG_LEN), intent(out) :: msg
-    integer :: k
+    integer :: k, i
     real(dp) :: slack, rb
     call params_check(c, ierr, msg)
     if (ierr /= ERR_OK) return
@@ -671,6 +688,21 @@ contains
           return
         end if
       end select
+      if (c%solid_shape(k) /= SOLID_NONE .and. c%solid_motion(k) == MOTION_TABLE) then
+        if (c%solid_table_first(k) < 1 .or. c%solid_table_last(k) < c%solid_table_first(k) + 1) then
+          msg = 'solid_table_first('//int_str(k)//') = '//int_str(c%solid_table_first(k))// &
+                ', solid_table_last('//int_str(k)//') = '//int_str(c%solid_table_last(k))// &
+                ": a 'table' motion needs 2 samples or more, table_*(solid_table_first .. "// &
+                'solid_table_last) with 1 <= solid_table_first'; return
+        end if
+        do i = c%solid_table_first(k) + 1, c%solid_table_last(k)
+          if (.not. (c%table_t(i) > c%table_t(i - 1))) then
+            msg = 'table_t('//int_str(i)//') = '//real_str(c%table_t(i))//': must be later than table_t('// &
+                  int_str(i - 1)//') = '//real_str(c%table_t(i - 1))//' (the samples of solid '// &
+                  int_str(k)//')'; return
+          end if
+        end do
+      end if
       if (c%solid_shape(k) /= SOLID_NONE .and. c%solid_motion(k) == MOTION_RAMP .and. &
           .not. (c%solid_t1(k) > c%solid_t0(k))) then
         msg = 'solid_t1('//int_str(k)//') = '//real_str(c%solid_t1(k))//': must be later than solid_t0('// &

@@ -106,6 +106,12 @@ real(dp) :: solid_atheta(MAXB)
 real(dp) :: solid_period(MAXB)
 real(dp) :: solid_xc(MAXB)
 real(dp) :: solid_yc(MAXB)
+integer :: solid_table_first(MAXB)
+integer :: solid_table_last(MAXB)
+real(dp) :: table_t(MAXT)
+real(dp) :: table_x(MAXT)
+real(dp) :: table_y(MAXT)
+real(dp) :: table_theta(MAXT)
 real(dp) :: vertex_x(MAXV)
 real(dp) :: vertex_y(MAXV)
 real(dp) :: rho_min_ratio
@@ -129,5 +135,6 @@ namelist /sph2p/ name, dx, t_end, dt_out, scheme, integrator, time_stepping, cfl
   periodic_y, fill_air, block_shape, block_phase, block_x0, block_y0, block_x1, block_y1, block_r, &
   block_eps, block_mode, solid_shape, solid_first, solid_last, solid_x0, solid_y0, solid_x1, solid_y1, &
   solid_r, solid_hollow, solid_motion, solid_u, solid_v, solid_omega, solid_t0, solid_t1, solid_ramp, &
-  solid_ax, solid_ay, solid_atheta, solid_period, solid_xc, solid_yc, vertex_x, vertex_y, rho_min_ratio, &
-  rho_max_ratio, probe_kind, probe_x, probe_y, probe_size, probe_phase, probe_solid
+  solid_ax, solid_ay, solid_atheta, solid_period, solid_xc, solid_yc, solid_table_first, solid_table_last, &
+  table_t, table_x, table_y, table_theta, vertex_x, vertex_y, rho_min_ratio, rho_max_ratio, probe_kind, &
+  probe_x, probe_y, probe_size, probe_phase, probe_solid

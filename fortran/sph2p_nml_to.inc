@@ -142,7 +142,7 @@ c%solid_r = solid_r
 c%solid_hollow = solid_hollow
 do nml_k = 1, MAXB
   call opt_code('solid_motion', solid_motion(nml_k), SOLID_MOTION_NAMES, &
-                "one of 'fixed', 'ramp', 'sine'", &
+                "one of 'fixed', 'ramp', 'sine', 'table'", &
                 c%solid_motion(nml_k), ierr, msg, nml_k)
   if (ierr /= ERR_OK) return
 end do
@@ -158,6 +158,12 @@ c%solid_atheta = solid_atheta
 c%solid_period = solid_period
 c%solid_xc = solid_xc
 c%solid_yc = solid_yc
+c%solid_table_first = solid_table_first
+c%solid_table_last = solid_table_last
+c%table_t = table_t
+c%table_x = table_x
+c%table_y = table_y
+c%table_theta = table_theta
 c%vertex_x = vertex_x
 c%vertex_y = vertex_y
 c%rho_min_ratio = rho_min_ratio

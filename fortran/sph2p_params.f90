@@ -8,8 +8,8 @@ module sph2p_params
   use sph2p_kinds, only: dp, ERR_OK, ERR_CASE, MSG_LEN, real_str, int_str
   implicit none
   private
-  public :: case_t, MAXB, MAXV, NAME_CHARS, params_check, rules_check, params_unresolved, case_to_arrays, &
-            case_from_arrays, param_syntax
+  public :: case_t, MAXB, MAXV, MAXT, NAME_CHARS, params_check, rules_check, params_unresolved, &
+            case_to_arrays, case_from_arrays, param_syntax
   public :: NR, NI, NINFO, NPROF, NFAIL
   public :: RV_DX, RV_T_END, RV_DT_OUT, RV_CFL_ADVECTIVE, RV_NEIGHBOUR_SKIN, RV_H_OVER_DX, RV_GRAVITY, &
             RV_BODY_FORCE_X, RV_BODY_FORCE_Y, RV_CFL, RV_DELTA, RV_RIEMANN_ETA, RV_XSPH, &
@@ -22,8 +22,9 @@ module sph2p_params
             RV_BLOCK_X0, RV_BLOCK_Y0, RV_BLOCK_X1, RV_BLOCK_Y1, RV_BLOCK_R, RV_BLOCK_EPS, RV_SOLID_X0, &
             RV_SOLID_Y0, RV_SOLID_X1, RV_SOLID_Y1, RV_SOLID_R, RV_SOLID_U, RV_SOLID_V, RV_SOLID_OMEGA, &
             RV_SOLID_T0, RV_SOLID_T1, RV_SOLID_RAMP, RV_SOLID_AX, RV_SOLID_AY, RV_SOLID_ATHETA, &
-            RV_SOLID_PERIOD, RV_SOLID_XC, RV_SOLID_YC, RV_VERTEX_X, RV_VERTEX_Y, RV_RHO_MIN_RATIO, &
-            RV_RHO_MAX_RATIO, RV_PROBE_X, RV_PROBE_Y, RV_PROBE_SIZE
+            RV_SOLID_PERIOD, RV_SOLID_XC, RV_SOLID_YC, RV_TABLE_T, RV_TABLE_X, RV_TABLE_Y, RV_TABLE_THETA, &
+            RV_VERTEX_X, RV_VERTEX_Y, RV_RHO_MIN_RATIO, RV_RHO_MAX_RATIO, RV_PROBE_X, RV_PROBE_Y, &
+            RV_PROBE_SIZE
   public :: IV_SCHEME, IV_INTEGRATOR, IV_TIME_STEPPING, IV_KERNEL, IV_SHEPARD_EVERY, IV_DENSITY_FILTER, &
             IV_DENSITY_DIFFUSION, IV_TRANSPORT_VELOCITY, IV_GRAD_CORRECTION, IV_LAMINAR, &
             IV_INTERFACE_MODEL, IV_AIR_PRESSURE_FORM, IV_CSF_WEIGHT, IV_CURVATURE, IV_CONCENTRATION, &
@@ -31,7 +32,7 @@ module sph2p_params
             IV_WALL_SLIP, IV_WALL_SLIP_LEFT, IV_WALL_SLIP_RIGHT, IV_WALL_SLIP_BOTTOM, IV_WALL_SLIP_TOP, &
             IV_PERIODIC_X, IV_PERIODIC_Y, IV_FILL_AIR, IV_BLOCK_SHAPE, IV_BLOCK_PHASE, IV_BLOCK_MODE, &
             IV_SOLID_SHAPE, IV_SOLID_FIRST, IV_SOLID_LAST, IV_SOLID_HOLLOW, IV_SOLID_MOTION, &
-            IV_PROBE_KIND, IV_PROBE_PHASE, IV_PROBE_SOLID
+            IV_SOLID_TABLE_FIRST, IV_SOLID_TABLE_LAST, IV_PROBE_KIND, IV_PROBE_PHASE, IV_PROBE_SOLID
   public :: INFO_STEPS, INFO_DT_LAST, INFO_DT_MIN, INFO_DT_MAX, INFO_MAX_SPEED, INFO_MAX_DENSITY_ERROR, &
             INFO_C0_WATER, INFO_C0_AIR, INFO_H, INFO_KINETIC_ENERGY, INFO_N_FLUID, INFO_FAIL_KIND, &
             INFO_FAIL_STEP, INFO_FAIL_PARTICLE, INFO_FAIL_PHASE, INFO_EVALUATIONS, INFO_LIST_BUILDS
@@ -55,12 +56,13 @@ module sph2p_params
   public :: SLIP_TOP_WALL_SLIP, SLIP_TOP_NO_SLIP, SLIP_TOP_FREE_SLIP, WALL_SLIP_TOP_NAMES
   public :: SHAPE_NONE, SHAPE_RECT, SHAPE_CIRCLE, BLOCK_SHAPE_NAMES
   public :: SOLID_NONE, SOLID_POLYGON, SOLID_POLYLINE, SOLID_RECT, SOLID_CIRCLE, SOLID_SHAPE_NAMES
-  public :: MOTION_FIXED, MOTION_RAMP, MOTION_SINE, SOLID_MOTION_NAMES
+  public :: MOTION_FIXED, MOTION_RAMP, MOTION_SINE, MOTION_TABLE, SOLID_MOTION_NAMES
   public :: PROBE_NONE, PROBE_PRESSURE, PROBE_GAUGE, PROBE_FORCE_X, PROBE_FORCE_Y, PROBE_MOMENT, &
             PROBE_KIND_NAMES
 
   integer, parameter :: MAXB = 16  !< length of the block_* arrays
   integer, parameter :: MAXV = 64  !< length of the vertex_* arrays
+  integer, parameter :: MAXT = 256  !< length of the table_* arrays
   !> the characters of a case's name (schema.NAME_CHARS)
   character(len=*), parameter :: NAME_CHARS = 'ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789_.+-'
   ! scheme
@@ -126,8 +128,9 @@ module sph2p_params
   character(len=*), parameter :: SOLID_SHAPE_NAMES(5) = &
                                  [character(len=32) :: '', 'polygon', 'polyline', 'rect', 'circle']
   ! solid_motion
-  integer, parameter :: MOTION_FIXED = 1, MOTION_RAMP = 2, MOTION_SINE = 3
-  character(len=*), parameter :: SOLID_MOTION_NAMES(3) = [character(len=32) :: 'fixed', 'ramp', 'sine']
+  integer, parameter :: MOTION_FIXED = 1, MOTION_RAMP = 2, MOTION_SINE = 3, MOTION_TABLE = 4
+  character(len=*), parameter :: SOLID_MOTION_NAMES(4) = &
+                                 [character(len=32) :: 'fixed', 'ramp', 'sine', 'table']
   ! probe_kind
   integer, parameter :: PROBE_NONE = 1, PROBE_PRESSURE = 2, PROBE_GAUGE = 3, PROBE_FORCE_X = 4, &
                         PROBE_FORCE_Y = 5, PROBE_MOMENT = 6
@@ -136,7 +139,7 @@ module sph2p_params
 
   ! The API's arrays: rv(NR) holds every real (arrays expanded), iv(NI) the ints, logicals
   ! (0/1) and option codes, both in table order; RV_X / IV_X is the (first) index of X.
-  integer, parameter :: NR = 592, NI = 205
+  integer, parameter :: NR = 1616, NI = 237
   integer, parameter :: RV_DX = 1, RV_T_END = 2, RV_DT_OUT = 3, RV_CFL_ADVECTIVE = 4, &
                         RV_NEIGHBOUR_SKIN = 5, RV_H_OVER_DX = 6, RV_GRAVITY = 7, RV_BODY_FORCE_X = 8, &
                         RV_BODY_FORCE_Y = 9, RV_CFL = 10, RV_DELTA = 11, RV_RIEMANN_ETA = 12, &
@@ -155,9 +158,10 @@ module sph2p_params
                         RV_SOLID_Y1 = 191, RV_SOLID_R = 207, RV_SOLID_U = 223, RV_SOLID_V = 239, &
                         RV_SOLID_OMEGA = 255, RV_SOLID_T0 = 271, RV_SOLID_T1 = 287, RV_SOLID_RAMP = 303, &
                         RV_SOLID_AX = 319, RV_SOLID_AY = 335, RV_SOLID_ATHETA = 351, &
-                        RV_SOLID_PERIOD = 367, RV_SOLID_XC = 383, RV_SOLID_YC = 399, RV_VERTEX_X = 415, &
-                        RV_VERTEX_Y = 479, RV_RHO_MIN_RATIO = 543, RV_RHO_MAX_RATIO = 544, &
-                        RV_PROBE_X = 545, RV_PROBE_Y = 561, RV_PROBE_SIZE = 577
+                        RV_SOLID_PERIOD = 367, RV_SOLID_XC = 383, RV_SOLID_YC = 399, RV_TABLE_T = 415, &
+                        RV_TABLE_X = 671, RV_TABLE_Y = 927, RV_TABLE_THETA = 1183, RV_VERTEX_X = 1439, &
+                        RV_VERTEX_Y = 1503, RV_RHO_MIN_RATIO = 1567, RV_RHO_MAX_RATIO = 1568, &
+                        RV_PROBE_X = 1569, RV_PROBE_Y = 1585, RV_PROBE_SIZE = 1601
   integer, parameter :: IV_SCHEME = 1, IV_INTEGRATOR = 2, IV_TIME_STEPPING = 3, IV_KERNEL = 4, &
                         IV_SHEPARD_EVERY = 5, IV_DENSITY_FILTER = 6, IV_DENSITY_DIFFUSION = 7, &
                         IV_TRANSPORT_VELOCITY = 8, IV_GRAD_CORRECTION = 9, IV_LAMINAR = 10, &
@@ -168,8 +172,9 @@ module sph2p_params
                         IV_WALL_SLIP_BOTTOM = 25, IV_WALL_SLIP_TOP = 26, IV_PERIODIC_X = 27, &
                         IV_PERIODIC_Y = 28, IV_FILL_AIR = 29, IV_BLOCK_SHAPE = 30, IV_BLOCK_PHASE = 46, &
                         IV_BLOCK_MODE = 62, IV_SOLID_SHAPE = 78, IV_SOLID_FIRST = 94, IV_SOLID_LAST = 110, &
-                        IV_SOLID_HOLLOW = 126, IV_SOLID_MOTION = 142, IV_PROBE_KIND = 158, &
-                        IV_PROBE_PHASE = 174, IV_PROBE_SOLID = 190
+                        IV_SOLID_HOLLOW = 126, IV_SOLID_MOTION = 142, IV_SOLID_TABLE_FIRST = 158, &
+                        IV_SOLID_TABLE_LAST = 174, IV_PROBE_KIND = 190, IV_PROBE_PHASE = 206, &
+                        IV_PROBE_SOLID = 222
 
   ! The entries of info(NINFO), the diagnostics of one advance call
   integer, parameter :: NINFO = 17
@@ -447,7 +452,11 @@ module sph2p_params
     !> (solid_xc, solid_yc), reached linearly over solid_ramp from solid_t0 and held until solid_t1 (a
     !> gate, a piston); 'sine': the displacement (solid_ax, solid_ay) sin(2 pi (t -
     !> solid_t0)/solid_period) and the rotation solid_atheta sin(...) about (solid_xc, solid_yc) from
-    !> solid_t0 on (a wavemaker, a tank in sway or roll) [-]
+    !> solid_t0 on (a wavemaker, a tank in sway or roll); 'table': the samples table_t, table_x,
+    !> table_y, table_theta (solid_table_first .. solid_table_last; a measured gate or piston law,
+    !> `sph2p motion-table` turns a CSV into them): the displacement from the first sample and the
+    !> rotation about (solid_xc, solid_yc), a C1 cubic through the samples (velocity continuous, at
+    !> rest at both ends), held before and after them [-]
     integer :: solid_motion(MAXB) = MOTION_FIXED
     !> ramp: velocity along x [m/s]
     real(dp) :: solid_u(MAXB) = 0.0_dp
@@ -473,6 +482,18 @@ module sph2p_params
     real(dp) :: solid_xc(MAXB) = 0.0_dp
     !> ramp, sine: y of the centre of rotation at t = 0 [m]
     real(dp) :: solid_yc(MAXB) = 0.0_dp
+    !> table: index of the first sample (table_*) [-]
+    integer :: solid_table_first(MAXB) = 0
+    !> table: index of the last sample [-]
+    integer :: solid_table_last(MAXB) = 0
+    !> time of a motion-table sample (increasing over a solid's samples) [s]
+    real(dp) :: table_t(MAXT) = 0.0_dp
+    !> x of the solid at a motion-table sample (its displacement is counted from the first sample) [m]
+    real(dp) :: table_x(MAXT) = 0.0_dp
+    !> y of the solid at a motion-table sample [m]
+    real(dp) :: table_y(MAXT) = 0.0_dp
+    !> rotation at a motion-table sample, counter-clockwise about (solid_xc, solid_yc) [rad]
+    real(dp) :: table_theta(MAXT) = 0.0_dp
     !> x of a polygon or polyline vertex (solid_first, solid_last) [m]
     real(dp) :: vertex_x(MAXV) = 0.0_dp
     !> y of a polygon or polyline vertex [m]
@@ -1028,9 +1049,9 @@ contains
       end if
     end do
     do k = 1, MAXB
-      if (c%solid_motion(k) < 1 .or. c%solid_motion(k) > 3) then
+      if (c%solid_motion(k) < 1 .or. c%solid_motion(k) > 4) then
         msg = 'solid_motion('//int_str(k)//') = '//int_str(c%solid_motion(k))// &
-              ": expected an option code 1 .. 3 (one of 'fixed', 'ramp', 'sine')"; return
+              ": expected an option code 1 .. 4 (one of 'fixed', 'ramp', 'sine', 'table')"; return
       end if
     end do
     do k = 1, MAXB
@@ -1118,6 +1139,46 @@ contains
     do k = 1, MAXB
       if (.not. ieee_is_finite(c%solid_yc(k))) then
         msg = 'solid_yc('//int_str(k)//') = '//real_str(c%solid_yc(k))// &
+              ": expected a finite number"; return
+      end if
+    end do
+    do k = 1, MAXB
+      if (.not. (c%solid_table_first(k) >= 0 .and. c%solid_table_first(k) <= 256)) then
+        msg = 'solid_table_first('//int_str(k)//') = '//int_str(c%solid_table_first(k))// &
+              ": must be 0 <= value <= 256"; return
+      end if
+    end do
+    do k = 1, MAXB
+      if (.not. (c%solid_table_last(k) >= 0 .and. c%solid_table_last(k) <= 256)) then
+        msg = 'solid_table_last('//int_str(k)//') = '//int_str(c%solid_table_last(k))// &
+              ": must be 0 <= value <= 256"; return
+      end if
+    end do
+    do k = 1, MAXT
+      if (.not. ieee_is_finite(c%table_t(k))) then
+        msg = 'table_t('//int_str(k)//') = '//real_str(c%table_t(k))// &
+              ": expected a finite number"; return
+      end if
+      if (.not. (c%table_t(k) >= 0.0_dp)) then
+        msg = 'table_t('//int_str(k)//') = '//real_str(c%table_t(k))// &
+              ": must be >= 0 (s)"; return
+      end if
+    end do
+    do k = 1, MAXT
+      if (.not. ieee_is_finite(c%table_x(k))) then
+        msg = 'table_x('//int_str(k)//') = '//real_str(c%table_x(k))// &
+              ": expected a finite number"; return
+      end if
+    end do
+    do k = 1, MAXT
+      if (.not. ieee_is_finite(c%table_y(k))) then
+        msg = 'table_y('//int_str(k)//') = '//real_str(c%table_y(k))// &
+              ": expected a finite number"; return
+      end if
+    end do
+    do k = 1, MAXT
+      if (.not. ieee_is_finite(c%table_theta(k))) then
+        msg = 'table_theta('//int_str(k)//') = '//real_str(c%table_theta(k))// &
               ": expected a finite number"; return
       end if
     end do
@@ -1499,6 +1560,10 @@ contains
     rv(RV_SOLID_PERIOD:RV_SOLID_PERIOD + MAXB - 1) = c%solid_period
     rv(RV_SOLID_XC:RV_SOLID_XC + MAXB - 1) = c%solid_xc
     rv(RV_SOLID_YC:RV_SOLID_YC + MAXB - 1) = c%solid_yc
+    rv(RV_TABLE_T:RV_TABLE_T + MAXT - 1) = c%table_t
+    rv(RV_TABLE_X:RV_TABLE_X + MAXT - 1) = c%table_x
+    rv(RV_TABLE_Y:RV_TABLE_Y + MAXT - 1) = c%table_y
+    rv(RV_TABLE_THETA:RV_TABLE_THETA + MAXT - 1) = c%table_theta
     rv(RV_VERTEX_X:RV_VERTEX_X + MAXV - 1) = c%vertex_x
     rv(RV_VERTEX_Y:RV_VERTEX_Y + MAXV - 1) = c%vertex_y
     rv(RV_RHO_MIN_RATIO) = c%rho_min_ratio
@@ -1543,6 +1608,8 @@ contains
     iv(IV_SOLID_LAST:IV_SOLID_LAST + MAXB - 1) = c%solid_last
     iv(IV_SOLID_HOLLOW:IV_SOLID_HOLLOW + MAXB - 1) = merge(1, 0, c%solid_hollow)
     iv(IV_SOLID_MOTION:IV_SOLID_MOTION + MAXB - 1) = c%solid_motion
+    iv(IV_SOLID_TABLE_FIRST:IV_SOLID_TABLE_FIRST + MAXB - 1) = c%solid_table_first
+    iv(IV_SOLID_TABLE_LAST:IV_SOLID_TABLE_LAST + MAXB - 1) = c%solid_table_last
     iv(IV_PROBE_KIND:IV_PROBE_KIND + MAXB - 1) = c%probe_kind
     iv(IV_PROBE_PHASE:IV_PROBE_PHASE + MAXB - 1) = c%probe_phase
     iv(IV_PROBE_SOLID:IV_PROBE_SOLID + MAXB - 1) = c%probe_solid
@@ -1622,6 +1689,10 @@ contains
     c%solid_period = rv(RV_SOLID_PERIOD:RV_SOLID_PERIOD + MAXB - 1)
     c%solid_xc = rv(RV_SOLID_XC:RV_SOLID_XC + MAXB - 1)
     c%solid_yc = rv(RV_SOLID_YC:RV_SOLID_YC + MAXB - 1)
+    c%table_t = rv(RV_TABLE_T:RV_TABLE_T + MAXT - 1)
+    c%table_x = rv(RV_TABLE_X:RV_TABLE_X + MAXT - 1)
+    c%table_y = rv(RV_TABLE_Y:RV_TABLE_Y + MAXT - 1)
+    c%table_theta = rv(RV_TABLE_THETA:RV_TABLE_THETA + MAXT - 1)
     c%vertex_x = rv(RV_VERTEX_X:RV_VERTEX_X + MAXV - 1)
     c%vertex_y = rv(RV_VERTEX_Y:RV_VERTEX_Y + MAXV - 1)
     c%rho_min_ratio = rv(RV_RHO_MIN_RATIO)
@@ -1666,6 +1737,8 @@ contains
     c%solid_last = iv(IV_SOLID_LAST:IV_SOLID_LAST + MAXB - 1)
     c%solid_hollow = iv(IV_SOLID_HOLLOW:IV_SOLID_HOLLOW + MAXB - 1) /= 0
     c%solid_motion = iv(IV_SOLID_MOTION:IV_SOLID_MOTION + MAXB - 1)
+    c%solid_table_first = iv(IV_SOLID_TABLE_FIRST:IV_SOLID_TABLE_FIRST + MAXB - 1)
+    c%solid_table_last = iv(IV_SOLID_TABLE_LAST:IV_SOLID_TABLE_LAST + MAXB - 1)
     c%probe_kind = iv(IV_PROBE_KIND:IV_PROBE_KIND + MAXB - 1)
     c%probe_phase = iv(IV_PROBE_PHASE:IV_PROBE_PHASE + MAXB - 1)
     c%probe_solid = iv(IV_PROBE_SOLID:IV_PROBE_SOLID + MAXB - 1)
@@ -1700,7 +1773,8 @@ contains
       kind = 'l'
     case ('block_shape', 'solid_shape', 'solid_motion', 'probe_kind')
       kind = 's'; length = 16
-    case ('block_phase', 'block_mode', 'solid_first', 'solid_last', 'probe_phase', 'probe_solid')
+    case ('block_phase', 'block_mode', 'solid_first', 'solid_last', 'solid_table_first', &
+          'solid_table_last', 'probe_phase', 'probe_solid')
       kind = 'i'; length = 16
     case ('block_x0', 'block_y0', 'block_x1', 'block_y1', 'block_r', 'block_eps', 'solid_x0', 'solid_y0', &
           'solid_x1', 'solid_y1', 'solid_r', 'solid_u', 'solid_v', 'solid_omega', 'solid_t0', 'solid_t1', &
@@ -1709,6 +1783,8 @@ contains
       kind = 'r'; length = 16
     case ('solid_hollow')
       kind = 'l'; length = 16
+    case ('table_t', 'table_x', 'table_y', 'table_theta')
+      kind = 'r'; length = 256
     case ('vertex_x', 'vertex_y')
       kind = 'r'; length = 64
     end select

@@ -24,11 +24,14 @@
 !> with velocity V + omega x (r - c - D) and acceleration A + alpha x r' - omega^2 r',
 !> r' = r - c - D. 'ramp': V(t) = V1 f(t), omega(t) = omega1 f(t), f rising linearly from 0 at
 !> t0 to 1 at t0 + ramp and 0 after t1 (D and theta are its exact integrals); 'sine':
-!> D(t) = a sin(2 pi (t - t0)/T), theta(t) = a_theta sin(...), zero before t0.
+!> D(t) = a sin(2 pi (t - t0)/T), theta(t) = a_theta sin(...), zero before t0; 'table': D(t) and
+!> theta(t) through samples (t_i, x_i, y_i, theta_i), counted from the first, a cubic Hermite on
+!> each interval with the slopes (p_{i+1} - p_{i-1})/(t_{i+1} - t_{i-1}) inside and 0 at both ends
+!> (position and velocity continuous, the acceleration finite), held before and after the samples.
 module sph2p_solids
   use sph2p_kinds, only: dp, pi
   use sph2p_params, only: case_t, MAXB, SOLID_NONE, SOLID_POLYGON, SOLID_POLYLINE, SOLID_RECT, &
-                          SOLID_CIRCLE, MOTION_FIXED, MOTION_RAMP, MOTION_SINE
+                          SOLID_CIRCLE, MOTION_FIXED, MOTION_RAMP, MOTION_SINE, MOTION_TABLE, MAXT
   implicit none
   private
   public :: solids_t, pose_t, solids_build, solid_distance, solid_pose, pose_apply, pose_vector, &
@@ -49,6 +52,9 @@ module sph2p_solids
     real(dp) :: u(MAXB) = 0, v(MAXB) = 0, omega(MAXB) = 0, t0(MAXB) = 0, t1(MAXB) = 0, &
                 ramp(MAXB) = 0, amx(MAXB) = 0, amy(MAXB) = 0, amt(MAXB) = 0, period(MAXB) = 1, &
                 xc(MAXB) = 0, yc(MAXB) = 0
+    ! 'table': the samples solid k uses are tfirst(k) .. tlast(k) of tt, tx, ty, tth (s, m, m, rad)
+    integer :: tfirst(MAXB) = 1, tlast(MAXB) = 0
+    real(dp) :: tt(MAXT) = 0, tx(MAXT) = 0, ty(MAXT) = 0, tth(MAXT) = 0
     real(dp) :: reach(MAXB) = 0     ! largest distance of a point of the solid from its centre (m)
     real(dp) :: bx0(MAXB) = 0, bx1(MAXB) = 0, by0(MAXB) = 0, by1(MAXB) = 0  ! bounding box at t = 0
   end type solids_t
@@ -71,6 +77,7 @@ contains
     real(dp) :: area
     real(dp), allocatable :: vx(:), vy(:)
     stat = 0
+    sd%tt = c%table_t; sd%tx = c%table_x; sd%ty = c%table_y; sd%tth = c%table_theta
     ! count
     n = 0
     do k = 1, MAXB
@@ -116,6 +123,7 @@ contains
       sd%t0(k) = c%solid_t0(k); sd%t1(k) = c%solid_t1(k); sd%ramp(k) = c%solid_ramp(k)
       sd%amx(k) = c%solid_ax(k); sd%amy(k) = c%solid_ay(k); sd%amt(k) = c%solid_atheta(k)
       sd%period(k) = c%solid_period(k); sd%xc(k) = c%solid_xc(k); sd%yc(k) = c%solid_yc(k)
+      sd%tfirst(k) = c%solid_table_first(k); sd%tlast(k) = c%solid_table_last(k)
       if (sd%motion(k) /= MOTION_FIXED) sd%moving = .true.
       sd%reach(k) = 0
       sd%bx0(k) = minval(vx(1:nv)); sd%bx1(k) = maxval(vx(1:nv))
@@ -309,11 +317,65 @@ contains
         p%u = sd%amx(k)*w*cs; p%v = sd%amy(k)*w*cs; p%om = sd%amt(k)*w*cs
         p%ax = -sd%amx(k)*w*w*sn; p%ay = -sd%amy(k)*w*w*sn; p%al = -sd%amt(k)*w*w*sn
       end if
+    case (MOTION_TABLE)
+      call table_pose(sd, k, t, p)
     case default
     end select
     p%cth = cos(p%th); p%sth = sin(p%th)
     p%cx = p%x0 + p%dx; p%cy = p%y0 + p%dy
   end function solid_pose
+
+  !> The displacement, rotation and their first two rates of solid k's table at time t (s).
+  pure subroutine table_pose(sd, k, t, p)
+    type(solids_t), intent(in) :: sd
+    integer, intent(in) :: k
+    real(dp), intent(in) :: t
+    type(pose_t), intent(inout) :: p
+    integer :: a, b, lo, hi, mid
+    real(dp) :: h, s, v(3), d(3), ddv(3)
+    a = sd%tfirst(k); b = sd%tlast(k)
+    if (b <= a) return
+    if (t <= sd%tt(a)) return  ! at rest at the first sample: no displacement yet
+    if (t >= sd%tt(b)) then  ! at rest at the last
+      p%dx = sd%tx(b) - sd%tx(a); p%dy = sd%ty(b) - sd%ty(a); p%th = sd%tth(b) - sd%tth(a)
+      return
+    end if
+    lo = a; hi = b  ! tt(lo) <= t < tt(hi), by bisection
+    do while (hi - lo > 1)
+      mid = (lo + hi)/2
+      if (sd%tt(mid) <= t) then
+        lo = mid
+      else
+        hi = mid
+      end if
+    end do
+    h = sd%tt(hi) - sd%tt(lo); s = (t - sd%tt(lo))/h
+    call hermite(sd%tx, v(1), d(1), ddv(1))
+    call hermite(sd%ty, v(2), d(2), ddv(2))
+    call hermite(sd%tth, v(3), d(3), ddv(3))
+    p%dx = v(1) - sd%tx(a); p%dy = v(2) - sd%ty(a); p%th = v(3) - sd%tth(a)
+    p%u = d(1); p%v = d(2); p%om = d(3)
+    p%ax = ddv(1); p%ay = ddv(2); p%al = ddv(3)
+  contains
+    !> The cubic Hermite of samples f on [tt(lo), tt(hi)] at s: value, d/dt, d2/dt2.
+    pure subroutine hermite(f, val, der, acc)
+      real(dp), intent(in) :: f(:)
+      real(dp), intent(out) :: val, der, acc
+      real(dp) :: m0, m1, s2, s3
+      m0 = slope(f, lo); m1 = slope(f, hi)
+      s2 = s*s; s3 = s2*s
+      val = (2*s3 - 3*s2 + 1)*f(lo) + (s3 - 2*s2 + s)*h*m0 + (-2*s3 + 3*s2)*f(hi) + (s3 - s2)*h*m1
+      der = ((6*s2 - 6*s)*f(lo) + (3*s2 - 4*s + 1)*h*m0 + (-6*s2 + 6*s)*f(hi) + (3*s2 - 2*s)*h*m1)/h
+      acc = ((12*s - 6)*f(lo) + (6*s - 4)*h*m0 + (-12*s + 6)*f(hi) + (6*s - 2)*h*m1)/(h*h)
+    end subroutine hermite
+    !> The slope at sample i: centred inside, 0 at the table's ends (at rest there).
+    pure real(dp) function slope(f, i)
+      real(dp), intent(in) :: f(:)
+      integer, intent(in) :: i
+      slope = 0
+      if (i > a .and. i < b) slope = (f(i + 1) - f(i - 1))/(sd%tt(i + 1) - sd%tt(i - 1))
+    end function slope
+  end subroutine table_pose
 
   !> A point (x0, y0) of the pose at t = 0 moved to pose p: its position (x, y), velocity
   !> (u, v) (m/s) and acceleration (ax, ay) (m/s^2).

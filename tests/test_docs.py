@@ -206,7 +206,7 @@ REPO_PATH = re.compile(rf"(?<![\w./-])({TOP_DIRS}/[\w./*-]*)")
 """A path into the repository as the docs write it (from a top-level folder; globs allowed)."""
 BARE_NAME = re.compile(r"(?<![\w./-])([\w-]+\.(?:py|f90|inc|nml|toml|sh|build|options|csv))\b")
 """A bare file name of a kind the repository holds (source, case, data)."""
-EXAMPLE_NAMES = {"case.nml", "script.py", "probes.csv"}
+EXAMPLE_NAMES = {"case.nml", "script.py", "probes.csv", "motion.csv"}
 """Names the docs use for the user's own files in examples (not files of the repository)."""
 
 

@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 import sph2p
 from sph2p.errors import CaseError
+from sph2p.motion import table_overrides
 
 RHO, G = 1000.0, 9.81
 
@@ -236,3 +237,91 @@ def test_the_load_on_a_solid_is_the_hydrostatic_thrust_and_weight(tmp_path):
     fx, fy, _ = P.solid_load(st, case.resolved(), 1, 0.0)
     assert fy == pytest.approx(-RHO * G * area, rel=0.04)
     assert abs(fx) < 1e-3 * RHO * G * area  # symmetric
+
+
+def _rest_to_rest(t, a, period):
+    """A law at rest at both ends: a (1 - cos(2 pi t / T)) / 2 over one period, its velocity and
+    acceleration."""
+    w = 2 * np.pi / period
+    return a * (1 - np.cos(w * t)) / 2, a * w * np.sin(w * t) / 2, a * w * w * np.cos(w * t) / 2
+
+
+def test_a_motion_table_follows_its_samples_and_converges_to_the_law():
+    """solid_motion = 'table': the piston's wall particles follow a C1 cubic through samples of a
+    law at rest at both ends (x = a (1 - cos(2 pi t / T)) / 2, a = 2 cm, T = 0.5 s). At the
+    samples the positions are the samples (to round-off); between them the error against the
+    law falls with the sample spacing at order >= 2.5 (a cubic Hermite with centred slopes:
+    order 3 for the position), and the velocity matches the law's within 1 % of its peak at 65
+    samples. Measured through the core's own placement (the API's solid_place)."""
+    from sph2p.probes import solid_placer
+
+    a, period = 0.02, 0.5
+    base = sph2p.Case.load("hydrostatic").set(dx=0.04, wall_left=False)
+    base.set(
+        "solid_shape(1)='rect'",
+        "solid_x0(1)=0.0",
+        "solid_x1(1)=0.2",
+        "solid_y0(1)=0.0",
+        "solid_y1(1)=0.7",
+        "block_x0(1)=0.2",
+    )
+    pts = np.array([[0.2, 0.3], [0.0, 0.0]])
+    errors = []
+    for n in (17, 33, 65):
+        ts = np.linspace(0.0, period, n)
+        xs = _rest_to_rest(ts, a, period)[0] + 0.2  # positions, counted from the first sample
+        case = base.copy().set(**table_overrides(1, list(ts), list(xs), table=base.params))
+        for t in ts[::4]:
+            got = solid_placer(case.params, 1, float(t))(pts)
+            np.testing.assert_allclose(
+                got[:, 0] - pts[:, 0], xs[list(ts).index(t)] - xs[0], rtol=0, atol=1e-15
+            )
+        tt = np.linspace(0.0, period, 97)[1:-1] + 1e-3
+        moved = np.array([solid_placer(case.params, 1, float(t))(pts)[0, 0] - 0.2 for t in tt])
+        errors.append(float(np.abs(moved - _rest_to_rest(tt, a, period)[0]).max()))
+    order = math.log2(errors[1] / errors[2])
+    assert errors[2] < 2e-5 and order >= 2.5, (errors, order)
+    # the velocity the ghosts mirror against: the wall particles' u at mid-stroke
+    case = base.copy().set(t_end=0.125, dt_out=0.125)
+    ts = np.linspace(0.0, period, 65)
+    case.set(
+        **table_overrides(1, list(ts), list(_rest_to_rest(ts, a, period)[0]), table=case.params)
+    )
+    sim = sph2p.Simulation(case)
+    walls = np.asarray(sim.state()["phase"]) == 0
+    x0 = np.asarray(sim.state()["x"])[walls].copy()
+    y0 = np.asarray(sim.state()["y"])[walls].copy()
+    sim.advance(0.125, max_steps=10**8)
+    u = np.asarray(sim.state()["u"])[walls]
+    piston = (x0 > -0.05) & (x0 < 0.25) & (y0 > 1e-9) & (y0 < 0.75)  # not the tank's bed
+    assert piston.sum() > 20
+    peak = a * np.pi / period
+    np.testing.assert_allclose(
+        u[piston], _rest_to_rest(0.125, a, period)[1], rtol=0, atol=0.01 * peak
+    )
+
+
+def test_a_motion_table_is_read_from_csv_and_refused_when_out_of_order(tmp_path):
+    """`sph2p motion-table` turns a CSV (t, y) into the case lines of a 'table' motion, which read
+    back as the same samples; samples out of time order are refused by name."""
+    import subprocess
+    import sys
+
+    csv = tmp_path / "gate.csv"
+    csv.write_text("# a gate lifted at 1 m/s after 0.1 s\nt,y\n0,0\n0.1,0\n0.2,0.1\n0.3,0.2\n")
+    r = subprocess.run(
+        [sys.executable, "-m", "sph2p", "motion-table", str(csv), "--solid", "2"],
+        capture_output=True,
+        text=True,
+        check=False,
+    )
+    assert r.returncode == 0, r.stderr
+    assert "solid_motion(2) = 'table'" in r.stdout and "table_x" not in r.stdout
+    text = sph2p.Case.load("dam_break_gate").namelist_text().rstrip().rstrip("/") + r.stdout + "/\n"
+    case = sph2p.Case.from_string(text, validate=False)
+    assert case["table_t"][:4] == [0.0, 0.1, 0.2, 0.3] and case["table_y"][:4] == [0, 0, 0.1, 0.2]
+    assert case["solid_table_last"][1] == 4
+    bad = sph2p.Case.load("dam_break_gate")
+    over = table_overrides(1, [0.0, 0.2, 0.1], [0.0, 0.0, 0.0], table=bad.params)
+    with pytest.raises(CaseError, match=r"table_t\(3\) = 0.1: must be later than table_t\(2\)"):
+        bad.set(**over)

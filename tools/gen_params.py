@@ -97,8 +97,8 @@ def doc_lines(text: str, indent: str) -> list[str]:
 
 
 def maxlen(p: schema.Param) -> str:
-    """The Fortran constant of an array parameter's length: MAXB (blocks, solids) or MAXV."""
-    return "MAXV" if p.length == schema.NVERTICES else "MAXB"
+    """The Fortran constant of an array parameter's length: MAXB (blocks, solids), MAXV or MAXT."""
+    return {schema.NVERTICES: "MAXV", schema.NTABLE: "MAXT"}.get(p.length, "MAXB")
 
 
 def _slice(kind: str, name: str) -> str:
@@ -271,6 +271,7 @@ def fortran_module() -> str:
             "case_t",
             "MAXB",
             "MAXV",
+            "MAXT",
             "NAME_CHARS",
             "params_check",
             "rules_check",
@@ -287,6 +288,7 @@ def fortran_module() -> str:
         L += wrap_list("  public :: ", [c for c, _, _ in p.constants()] + [arr])
     L += ["", f"  integer, parameter :: MAXB = {schema.NBLOCKS}  !< length of the block_* arrays"]
     L += [f"  integer, parameter :: MAXV = {schema.NVERTICES}  !< length of the vertex_* arrays"]
+    L += [f"  integer, parameter :: MAXT = {schema.NTABLE}  !< length of the table_* arrays"]
     L += ["  !> the characters of a case's name (schema.NAME_CHARS)"]
     L += [f"  character(len=*), parameter :: NAME_CHARS = '{schema.NAME_CHARS}'"]
     for p, arr in zip(opts, namearr, strict=True):

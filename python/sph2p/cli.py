@@ -330,6 +330,13 @@ def _plot_probes(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_motion_table(args: argparse.Namespace) -> int:
+    from .motion import read_table, table_lines
+
+    sys.stdout.write(table_lines(args.solid, read_table(args.table), first=args.first))
+    return 0
+
+
 def _cmd_probes(args: argparse.Namespace) -> int:
     import math
 
@@ -482,6 +489,15 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--json", action="store_true", help="print them as JSON")
     p.set_defaults(func=_cmd_probes)
+
+    p = sub.add_parser(
+        "motion-table",
+        help="a CSV of samples (t, x, y, theta) as the namelist lines of a solid's 'table' motion",
+    )
+    p.add_argument("table", metavar="TABLE.csv", help="header t[, x][, y][, theta]; # comments")
+    p.add_argument("--solid", type=int, default=1, help="the solid it moves (default 1)")
+    p.add_argument("--first", type=int, default=1, help="its first table index (default 1)")
+    p.set_defaults(func=_cmd_motion_table)
 
     p = sub.add_parser("convert", help="convert sph2p-solver raw output to HDF5 (+ XDMF)")
     p.add_argument("input", metavar="IN.sphraw")

@@ -59,9 +59,15 @@ perm, iscr, rscr (16 bytes per particle, max(nf, nw) long)."""
 CORE_BYTES_PER_WALL = 5 * 8 + 16 + 4 + 4 + 8 + 8 + 3 * 8 + 4
 """walls: 5 real(dp) in the state, sorting scratch (perm/iscr/rscr), static_sort wc + perm, the pack
 temporary and the reordering temporaries; sph2p_run.f90 init_arrays wnx, wny, db; api ph(n)."""
-CORE_BYTES_PER_GHOST = 2 * 8 + 6 * 8 + 4 + 4 + 8 + 16
-"""ghosts: xg, yg; the wall each lies behind (sph2p_run.f90 ghost_walls: gnx, gny, gc, gns, gux,
-guy); static_sort wc, perm, pack temporary; the reordering temporaries."""
+CORE_BYTES_PER_GHOST = 16 * 8 + 4 + 4 + 4 + 8 + 16
+"""ghosts (sph2p_state.f90): xg, yg; the wall each lies behind gnx, gny, gc; its condition gns, gux,
+guy; the mirror grxx, grxy, gryy, the wall's acceleration gax, gay and normal velocity gbx, gby,
+gun (16 real(dp)) and gsol; static_sort wc, perm, pack temporary; the reordering temporaries."""
+CORE_BYTES_PER_MOVING_GHOST = 11 * 8 + 2 * 4
+"""a scene with a moving solid keeps every ghost as generated: xg0, yg0, gnx0, gny0, gd0, gns0,
+gux0, guy0, grxx0, grxy0, gryy0 and gsol0, gref."""
+CORE_BYTES_PER_MOVING_WALL = 7 * 8 + 3 * 4
+"""and every wall particle: xw0, yw0, wnx0, wny0, wdb0, the velocity wu, wv; wsol0, wref, wsol."""
 GRID_BYTES_PER_CELL = 3 * 4
 """sph2p_neighbours.f90 grid_setup: cstart, wstart, gstart (ncell + 1 each)."""
 SCRATCH_BYTES_PER_SITE = 8 + 1
@@ -328,6 +334,24 @@ def _has_air(params: Mapping[str, Any]) -> bool:
     )
 
 
+def _solid_outline_length(params: Mapping[str, Any]) -> tuple[float, bool]:
+    """The total length (m) of the solids' outlines, as the core builds them (API solid_outline),
+    and whether one of them moves."""
+    import numpy as np
+
+    rv, iv = schema.to_arrays(params)
+    total, moving = 0.0, False
+    for k, shape in enumerate(params["solid_shape"], start=1):
+        if not shape:
+            continue
+        moving = moving or params["solid_motion"][k - 1] != "fixed"
+        n, ax, ay, bx, by, _nx, _ny, ierr, errmsg = core().solid_outline(rv, iv, k, 65536)
+        raise_for(int(ierr), errmsg, "solid_outline")
+        n = int(n)
+        total += float(np.hypot(bx[:n] - ax[:n], by[:n] - ay[:n]).sum())
+    return total, moving
+
+
 def memory_estimate(
     params: Mapping[str, Any], est: Mapping[str, Any] | None = None
 ) -> dict[str, int]:
@@ -354,6 +378,11 @@ def memory_estimate(
         ilo_hi = nx + nl * (int(params["wall_left"]) + int(params["wall_right"]))
         ng = nl * (ilo_hi * (int(params["wall_bottom"]) + int(params["wall_top"])))
         ng += nl * ny * (int(params["wall_left"]) + int(params["wall_right"]))
+    moving = False
+    if params["wall_model"] == "ghost" and any(params["solid_shape"]):
+        # the solids' ghost layers: nl layers along each solid's outline (the core's segments)
+        length, moving = _solid_outline_length(params)
+        ng += math.ceil(2 * params["h_over_dx"]) * math.ceil(length / dx)
     bx, by = _site_box(params, nx, ny)
     box = bx * by
     air = _has_air(params)
@@ -375,7 +404,8 @@ def memory_estimate(
         "python": n * PY_BYTES_PER_PARTICLE,
         "neighbour_lists": lists,
         "core_state": nf * CORE_BYTES_PER_FLUID + nw * CORE_BYTES_PER_WALL,
-        "ghosts": ng * CORE_BYTES_PER_GHOST,
+        "ghosts": ng * CORE_BYTES_PER_GHOST
+        + (ng * CORE_BYTES_PER_MOVING_GHOST + nw * CORE_BYTES_PER_MOVING_WALL if moving else 0),
         "grid": (ncell + 1) * GRID_BYTES_PER_CELL,
         "geometry_scratch": scratch + 4 * n,  # + the api's ph(n)
         "fixed": FIXED_BYTES,

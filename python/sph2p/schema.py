@@ -36,6 +36,7 @@ __all__ = [
     "FAILURES",
     "INFO",
     "NBLOCKS",
+    "NTABLE",
     "NVERTICES",
     "NI",
     "NR",
@@ -59,6 +60,9 @@ NBLOCKS = 16
 """Number of geometry blocks a case can hold (length of the ``block_*`` and ``solid_*`` arrays)."""
 NVERTICES = 64
 """Number of polygon vertices a case can hold (length of the ``vertex_*`` arrays)."""
+
+NTABLE = 256
+"""Number of samples of the motion tables a case can hold (length of the ``table_*`` arrays)."""
 
 MAX_PARTICLES = 2**31 - 1
 """Particle counts are int32 in the core."""
@@ -429,8 +433,12 @@ PARAMS: tuple[Param, ...] = (
        "(solid_xc, solid_yc), reached linearly over solid_ramp from solid_t0 and held until "
        "solid_t1 (a gate, a piston); 'sine': the displacement (solid_ax, solid_ay) sin(2 pi "
        "(t - solid_t0)/solid_period) and the rotation solid_atheta sin(...) about (solid_xc, "
-       "solid_yc) from solid_t0 on (a wavemaker, a tank in sway or roll)",
-       'solids', length=_B, choices=('fixed', 'ramp', 'sine'), prefix='MOTION'),
+       "solid_yc) from solid_t0 on (a wavemaker, a tank in sway or roll); 'table': the samples "
+       "table_t, table_x, table_y, table_theta (solid_table_first .. solid_table_last; a measured "
+       "gate or piston law, `sph2p motion-table` turns a CSV into them): the displacement from "
+       "the first sample and the rotation about (solid_xc, solid_yc), a C1 cubic through the "
+       "samples (velocity continuous, at rest at both ends), held before and after them",
+       'solids', length=_B, choices=('fixed', 'ramp', 'sine', 'table'), prefix='MOTION'),
     _p('solid_u', 'real', 0.0, 'm/s', "ramp: velocity along x", 'solids', length=_B),
     _p('solid_v', 'real', 0.0, 'm/s', "ramp: velocity along y", 'solids', length=_B),
     _p('solid_omega', 'real', 0.0, 'rad/s', "ramp: rotation rate, counter-clockwise",
@@ -453,6 +461,18 @@ PARAMS: tuple[Param, ...] = (
        'solids', length=_B),
     _p('solid_yc', 'real', 0.0, 'm', 'ramp, sine: y of the centre of rotation at t = 0',
        'solids', length=_B),
+    _p('solid_table_first', 'int', 0, '-', 'table: index of the first sample (table_*)',
+       'solids', length=_B, lo=0, hi=NTABLE),
+    _p('solid_table_last', 'int', 0, '-', 'table: index of the last sample', 'solids',
+       length=_B, lo=0, hi=NTABLE),
+    _p('table_t', 'real', 0.0, 's', 'time of a motion-table sample (increasing over a solid\'s '
+       'samples)', 'table', length=NTABLE, lo=0.0),
+    _p('table_x', 'real', 0.0, 'm', 'x of the solid at a motion-table sample (its displacement '
+       'is counted from the first sample)', 'table', length=NTABLE),
+    _p('table_y', 'real', 0.0, 'm', 'y of the solid at a motion-table sample', 'table',
+       length=NTABLE),
+    _p('table_theta', 'real', 0.0, 'rad', 'rotation at a motion-table sample, counter-clockwise '
+       'about (solid_xc, solid_yc)', 'table', length=NTABLE),
     _p('vertex_x', 'real', 0.0, 'm', 'x of a polygon or polyline vertex (solid_first, solid_last)',
        'vertices', length=NVERTICES),
     _p('vertex_y', 'real', 0.0, 'm', 'y of a polygon or polyline vertex', 'vertices',
