@@ -84,7 +84,10 @@ contains
     t = ''; o = ''
     gs = 0; ge = 0
     q = ' '
-    allocate (starts(size(lines)))
+    allocate (starts(size(lines)), stat=n)
+    if (n /= 0) then
+      ierr = ERR_IO; msg = trim(path)//': cannot hold the case text in memory'; return
+    end if
     do n = 1, size(lines)
       starts(n) = len(t) + 1
       do i = 1, len_trim(lines(n))

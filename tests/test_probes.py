@@ -229,6 +229,17 @@ def solver_exe() -> str:
     return exe
 
 
+def _solve(nml, raw) -> subprocess.CompletedProcess:
+    """sph2p-solver on case file ``nml`` to ``raw``, one thread, quiet."""
+    return subprocess.run(
+        [solver_exe(), nml, "-o", raw, "--threads", "1", "--quiet"],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        check=False,
+    )
+
+
 def test_convert_stores_the_probes_of_a_solver_run(tmp_path):
     """The standalone program reads the probe parameters from the case file (and ignores them);
     `sph2p convert` measures its frames: the same series as the Python driver's run."""
@@ -238,13 +249,7 @@ def test_convert_stores_the_probes_of_a_solver_run(tmp_path):
     nml = tmp_path / "column.nml"
     case.write_namelist(nml)
     raw = tmp_path / "column.sphraw"
-    r = subprocess.run(
-        [solver_exe(), nml, "-o", raw, "--threads", "1", "--quiet"],
-        capture_output=True,
-        text=True,
-        timeout=300,
-        check=False,
-    )
+    r = _solve(nml, raw)
     assert r.returncode == 0, r.stderr
     h5 = tmp_path / "column.h5"
     subprocess.run(cli("convert", raw, h5), check=True, timeout=300, capture_output=True)
@@ -354,26 +359,14 @@ def test_the_solver_refuses_a_bad_probe_as_python_does_and_convert_warns_of_an_o
     said = "probe_x(1) = 3.0: probe 1 must lie inside the tank, 0 <= value <= tank_width = 1.0 m"
     assert said in str(e.value) and e.value.param == "probe_x"
     raw = tmp_path / "bad.sphraw"
-    r = subprocess.run(
-        [solver_exe(), nml, "-o", raw, "--threads", "1", "--quiet"],
-        capture_output=True,
-        text=True,
-        timeout=300,
-        check=False,
-    )
+    r = _solve(nml, raw)
     assert r.returncode == 2 and r.stderr.strip() == f"sph2p-solver: {said}", r.stderr
     assert not raw.exists()
     # a stream of the same case with the gauge at x = 0.5 m, its header then given x = 3.0 m (the
     # same length of text): what an earlier solver wrote
     good = tmp_path / "good.nml"
     good.write_text(text.replace("probe_x = 0.0", "probe_x = 0.5", 1))
-    r = subprocess.run(
-        [solver_exe(), good, "-o", raw, "--threads", "1", "--quiet"],
-        capture_output=True,
-        text=True,
-        timeout=300,
-        check=False,
-    )
+    r = _solve(good, raw)
     assert r.returncode == 0, r.stderr
     data = raw.read_bytes()
     assert data.count(b"PROBE_X= 0.5000") == 1

@@ -60,7 +60,7 @@ def same_reading(params: Mapping[str, Any], text: str, source: str) -> None:
     mine_rv, mine_iv = schema.to_arrays(params)
     theirs = schema.from_arrays(rv, iv, params)
     mine = schema.from_arrays(mine_rv, mine_iv, params)
-    for name in schema.IN_ARRAYS:
+    for name in (*schema.RV, *schema.IV):  # in the table's order: the first that differs
         if theirs[name] != mine[name]:
             a, b = mine[name], theirs[name]
             if isinstance(a, list):
