@@ -639,8 +639,10 @@ contains
       call solids_move(m, s, st%tpos)
       if (solids_moved(m, s, st%tpos) > 0.5_dp*st%skin + MOVER_MARGIN*m%h) d2 = huge(1.0_dp)
     end if
-    if (d2 > (0.5_dp*st%skin)**2) call rebuild(m, s, st, comm, bad, .false.)
+    ! the check's time; a rebuild counts its own (it was counted twice, so the parts of --profile
+    ! added up to more than the run's wall time)
     st%prof(P_NEIGH) = st%prof(P_NEIGH) + (wtime() - t0)
+    if (d2 > (0.5_dp*st%skin)**2) call rebuild(m, s, st, comm, bad, .false.)
   end subroutine refresh_lists
 
   !> The limits that do not depend on the sound speed (s): viscous, capillary, diffusion.

@@ -242,3 +242,30 @@ def test_plot_of_a_file_with_a_damaged_case_value_draws_the_particles(key, value
     assert (
         xlo <= d["x"].min() and xhi >= d["x"].max() and ylo <= d["y"].min() and yhi >= d["y"].max()
     )
+
+
+def test_the_profile_parts_add_up_to_no_more_than_the_run(tmp_path):
+    """`--profile`'s parts are disjoint stretches of the run's wall time, so they add up to at most
+    `wall_s` (the rest is 'other'). The dam break's surge rebuilds its lists every few steps (about
+    230 builds in 0.1 s): the rebuilds were counted twice, once inside the displacement check that
+    calls them, and the parts came to 1.19 times the run (9.39 s against 7.91 s to t = 0.3 s)."""
+    pytest.importorskip("sph2p._core")
+    need_case()
+    r = cli(
+        "run",
+        "dam_break",
+        "--set",
+        "t_end=0.1",
+        "--no-output",
+        "--threads",
+        "1",
+        "--json",
+        "--profile",
+        "--quiet",
+    )
+    assert r.returncode == 0, r.stderr
+    stats = json.loads(r.stdout[r.stdout.index("{") :])
+    parts = {k: v for k, v in stats["profile"].items() if k != "other"}
+    assert stats["info"]["list_builds"] > 100
+    # 1 ms: the rounding of the timers, summed over the parts
+    assert sum(parts.values()) <= stats["wall_s"] + 1e-3, (parts, stats["wall_s"])
