@@ -269,3 +269,36 @@ def test_the_profile_parts_add_up_to_no_more_than_the_run(tmp_path):
     assert stats["info"]["list_builds"] > 100
     # 1 ms: the rounding of the timers, summed over the parts
     assert sum(parts.values()) <= stats["wall_s"] + 1e-3, (parts, stats["wall_s"])
+
+
+@pytest.mark.parametrize("target", [".", "./", "/", "", "sub/"])
+def test_an_output_that_is_a_folder_or_empty_is_one_line_and_exit_2(tmp_path, target):
+    """`-o .`, `./`, `/`, `''` and `sub/` were internal errors ("PosixPath('.') has an empty
+    name"), and `-o sub/` wrote a file named `sub`: for `run`, `convert` and sph2p-solver each is
+    exit 2 with one line saying what to give instead, and nothing is written."""
+    import shutil
+
+    pytest.importorskip("sph2p._core")
+    need_case()
+    (tmp_path / "sub").mkdir()
+    before = sorted(p.name for p in tmp_path.rglob("*"))
+    needle = "output file name is empty" if target == "" else "is a directory, not an output file"
+    r = cli("run", TINY, *SMALL, "--quiet", "-o", target, cwd=tmp_path)
+    assert_clean_error(r, 2, needle)
+    r = cli("convert", "in.sphraw", target, cwd=tmp_path)
+    assert_clean_error(r, 2, needle if target else "empty")
+    exe = shutil.which("sph2p-solver")
+    if exe is not None:
+        from sph2p.case import case_path
+
+        nml = case_path(TINY)
+        s = subprocess.run(
+            [exe, str(nml), "-o", target, "--quiet"],
+            capture_output=True,
+            text=True,
+            cwd=tmp_path,
+            check=False,
+        )
+        assert s.returncode == 2 and len(s.stderr.strip().splitlines()) == 1, s.stderr
+        assert ("empty" if target == "" else "is a directory") in s.stderr
+    assert sorted(p.name for p in tmp_path.rglob("*")) == before
