@@ -31,9 +31,10 @@ contains
 
   !> The case the lines of a case file hold (`source` names them in messages), not validated: the
   !> one reading of a case file, the solver's and (through the API) Python's, so both entry points
-  !> give a file the same verdict. Refused: text outside the group, a second group, a null value
-  !> (text_check), and whatever gfortran's namelist read refuses, with the first assignment that
-  !> does not read on its own named (diagnose).
+  !> give a file the same verdict. Refused: text outside the group, a second group (text_check),
+  !> a value not of its parameter's kind or a null one (items_check), and whatever gfortran's
+  !> namelist read refuses, with the first assignment that does not read on its own named
+  !> (diagnose).
   subroutine case_parse(lines, source, c, ierr, msg)
     character(len=*), intent(in) :: lines(:)
     character(len=*), intent(in) :: source
@@ -63,9 +64,8 @@ contains
   end subroutine case_parse
 
   !> Refuse, as Python's reader does, what gfortran's namelist read lets pass: text but comments
-  !> before the group, another group, a second group &sph2p (gfortran reads the first), '&' inside
-  !> the group, and an assignment without a value (`name =` followed by another assignment, ','
-  !> or the closing '/': gfortran keeps the default); then each assignment (items_check). The
+  !> before the group, another group, a second group &sph2p (gfortran reads the first) and '&'
+  !> inside the group; then each assignment (items_check: its values, null ones among them). The
   !> text is scanned outside quotes, with the comments ('!' to the end of a line) left out; text
   !> after the group's '/' is ignored but for a group.
   subroutine text_check(path, lines, ierr, msg)
@@ -76,7 +76,7 @@ contains
     character(len=:), allocatable :: t, o
     integer, allocatable :: starts(:)  ! where each line begins in t
     character :: q, ch
-    integer :: i, k, j, n, groups, last, gs, ge
+    integer :: i, k, n, groups, gs, ge
     logical :: inside
     ierr = ERR_OK; msg = ''
     ! the lines joined by blanks: quoted characters as 'q' (no syntax), comments left out, lower case;
@@ -105,7 +105,7 @@ contains
       end do
       t = t//' '; o = o//' '
     end do
-    groups = 0; inside = .false.; last = 0
+    groups = 0; inside = .false.
     i = 1
     do while (i <= len(t))
       if (.not. inside .and. groups == 1 .and. t(i:i) /= '&') then
@@ -145,47 +145,6 @@ contains
               "); the group ends with '/'"
         return
       end if
-      if (inside .and. t(i:i) == '=') then
-        ! the name before '=' (an index in parentheses allowed)
-        k = i - 1
-        do while (k > 0)
-          if (t(k:k) /= ' ') exit
-          k = k - 1
-        end do
-        if (k > 0) then
-          if (t(k:k) == ')') then
-            do while (k > 0)
-              if (t(k:k) == '(') exit
-              k = k - 1
-            end do
-            k = k - 1
-          end if
-        end if
-        j = k
-        do while (j > 0)
-          if (.not. word_char(t(j:j))) exit
-          j = j - 1
-        end do
-        ! what follows '=': a value, or nothing before the next ',' '/' or assignment
-        k = i + 1
-        do while (k <= len(t))
-          if (t(k:k) /= ' ') exit
-          k = k + 1
-        end do
-        if (k > len(t)) then
-          last = 1
-        else if (t(k:k) == ',' .or. t(k:k) == '/') then
-          last = 1
-        else if (next_is_assignment(t, k)) then
-          last = 1
-        end if
-        if (last == 1) then
-          ierr = ERR_CASE
-          msg = trim(path)//': '//t(j + 1:i - 1)//'= has no value (a null value keeps the default; '// &
-                'give one or leave the line out)'
-          return
-        end if
-      end if
       i = i + 1
     end do
     if (groups == 0) then
@@ -202,7 +161,7 @@ contains
   !> a number there); one value for a scalar or an indexed element (gfortran puts a second value
   !> in the next element, f90nml drops it), at most the section's length for a section name(i:j)
   !> and the array's for a whole array; indices within the array; no null value (r* or two
-  !> commas). Unknown names are left to the read.
+  !> commas, or none at all: gfortran would keep the default). Unknown names are left to the read.
   subroutine items_check(path, t, o, starts, gs, ge, ierr, msg)
     character(len=*), intent(in) :: path, t, o
     integer, intent(in) :: starts(:), gs, ge
@@ -340,6 +299,10 @@ contains
         nval = nval + rep; sep = .false.
         i = j + 1
       end do
+      if (nval == 0) then  ! `name =` and then the next name or the closing '/'
+        call refuse('no value (a null value keeps the default; give one or leave the line out)')
+        return
+      end if
       if (nval > 1 .and. (length == 0 .or. (indexed .and. span == 1))) then
         call refuse('one value per name or index (write '//trim(name)//'(k) = value for each k, '// &
                     'or give the section '//trim(name)//'(i:j))')
@@ -524,38 +487,6 @@ contains
     character, intent(in) :: ch
     word_char = (ch >= 'a' .and. ch <= 'z') .or. (ch >= '0' .and. ch <= '9') .or. ch == '_'
   end function word_char
-
-  !> Whether t(k:) starts with `name =` or `name(index) =`.
-  logical function next_is_assignment(t, k)
-    character(len=*), intent(in) :: t
-    integer, intent(in) :: k
-    integer :: m
-    next_is_assignment = .false.
-    if (.not. (t(k:k) >= 'a' .and. t(k:k) <= 'z')) return
-    m = k
-    do while (m <= len(t))
-      if (.not. word_char(t(m:m))) exit
-      m = m + 1
-    end do
-    do while (m <= len(t))
-      if (t(m:m) /= ' ') exit
-      m = m + 1
-    end do
-    if (m <= len(t)) then
-      if (t(m:m) == '(') then
-        do while (m <= len(t))
-          if (t(m:m) == ')') exit
-          m = m + 1
-        end do
-        m = m + 1
-        do while (m <= len(t))
-          if (t(m:m) /= ' ') exit
-          m = m + 1
-        end do
-      end if
-    end if
-    if (m <= len(t)) next_is_assignment = t(m:m) == '='
-  end function next_is_assignment
 
   !> The lines of text file `path` (each at most 4096 characters), for an internal namelist read.
   subroutine read_lines(path, lines, ierr, msg)

@@ -678,45 +678,41 @@ contains
   !> OUT.PID.overwrite.tmp pair beside the (untouched) earlier result; remove that pair. Only a
   !> lock of this host and of sph2p-solver is trusted for that (another host's pid is not ours).
   subroutine sweep_dead_overwrite()
-    character(len=256) :: line, dead_pid, dead_host, prog
+    character(len=256) :: dead_pid, dead_host, started, prog
     character(len=4096) :: stale
-    integer :: ul, ios2
-    dead_pid = ''; dead_host = ''; prog = ''
-    open (newunit=ul, file=trim(lockfile), status='old', action='read', iostat=ios2)
-    if (ios2 /= 0) return
-    do
-      read (ul, '(a)', iostat=ios2) line
-      if (ios2 /= 0) exit
-      if (index(line, 'pid=') == 1) dead_pid = line(5:)
-      if (index(line, 'host=') == 1) dead_host = line(6:)
-      if (index(line, 'program=') == 1) prog = line(9:)
-    end do
-    close (ul, iostat=ios2)
+    integer :: ios2
+    call lock_fields(dead_pid, dead_host, started, prog)
     if (trim(prog) /= 'sph2p-solver' .or. trim(dead_host) /= trim(hostname())) return
-    if (len_trim(dead_pid) == 0 .or. verify(trim(dead_pid), '0123456789') /= 0) return
+    if (verify(trim(dead_pid), '0123456789') /= 0) return  ! '?': no pid line
     stale = trim(outfile)//'.'//trim(dead_pid)//'.overwrite.tmp'
     ios2 = c_unlink(trim(stale)//c_null_char)
     stale = trim(nmlfile)//'.'//trim(dead_pid)//'.overwrite.tmp'
     ios2 = c_unlink(trim(stale)//c_null_char)
   end subroutine sweep_dead_overwrite
 
+  !> The lock file's fields (pid, host, start time, program; '?' for a missing one).
+  subroutine lock_fields(pid, host, started, prog)
+    character(len=256), intent(out) :: pid, host, started, prog
+    character(len=256) :: line
+    integer :: ul, ios2
+    pid = '?'; host = '?'; started = '?'; prog = '?'
+    open (newunit=ul, file=trim(lockfile), status='old', action='read', iostat=ios2)
+    if (ios2 /= 0) return
+    do
+      read (ul, '(a)', iostat=ios2) line
+      if (ios2 /= 0) exit
+      if (index(line, 'pid=') == 1) pid = line(5:)
+      if (index(line, 'host=') == 1) host = line(6:)
+      if (index(line, 'started=') == 1) started = line(9:)
+      if (index(line, 'program=') == 1) prog = line(9:)
+    end do
+    close (ul, iostat=ios2)
+  end subroutine lock_fields
+
   !> 'pid N on HOST, started T (PROGRAM)' from the lock file's lines.
   function lock_holder() result(s)
-    character(len=256) :: s, line, pid, host, started, prog
-    integer :: ul
-    pid = '?'; host = '?'; started = '?'; prog = '?'
-    open (newunit=ul, file=trim(lockfile), status='old', action='read', iostat=ios)
-    if (ios == 0) then
-      do
-        read (ul, '(a)', iostat=ios) line
-        if (ios /= 0) exit
-        if (index(line, 'pid=') == 1) pid = line(5:)
-        if (index(line, 'host=') == 1) host = line(6:)
-        if (index(line, 'started=') == 1) started = line(9:)
-        if (index(line, 'program=') == 1) prog = line(9:)
-      end do
-      close (ul)
-    end if
+    character(len=256) :: s, pid, host, started, prog
+    call lock_fields(pid, host, started, prog)
     s = 'pid '//trim(pid)//' on '//trim(host)//', started '//trim(started)//', '//trim(prog)
   end function lock_holder
 

@@ -57,12 +57,10 @@ def same_reading(params: Mapping[str, Any], text: str, source: str) -> None:
     from .errors import CaseError
 
     rv, iv = read_text(text, source)
-    mine_rv, mine_iv = schema.to_arrays(params)
     theirs = schema.from_arrays(rv, iv, params)
-    mine = schema.from_arrays(mine_rv, mine_iv, params)
     for name in (*schema.RV, *schema.IV):  # in the table's order: the first that differs
-        if theirs[name] != mine[name]:
-            a, b = mine[name], theirs[name]
+        if theirs[name] != params[name]:
+            a, b = params[name], theirs[name]
             if isinstance(a, list):
                 k = next(i for i, (x, y) in enumerate(zip(a, b, strict=True)) if x != y)
                 name, a, b = f"{name}({k + 1})", a[k], b[k]

@@ -100,9 +100,8 @@ def table_overrides(
 def table_lines(solid: int, samples: dict[str, list[float]], first: int = 1) -> str:
     """The namelist lines of a motion table for solid ``solid``: to paste into a case file."""
     n = len(samples["t"])
-    over = table_overrides(
-        solid, samples["t"], samples["x"], samples["y"], samples["theta"], first=first
-    )
+    # its checks: 2 to NTABLE samples within the table, columns of one length
+    table_overrides(solid, samples["t"], samples["x"], samples["y"], samples["theta"], first=first)
     lines = [
         f"  ! motion table of solid {solid}: {n} samples, t = {samples['t'][0]:g} .. "
         f"{samples['t'][-1]:g} s",
@@ -110,7 +109,7 @@ def table_lines(solid: int, samples: dict[str, list[float]], first: int = 1) -> 
         f"solid_table_last({solid}) = {first + n - 1}",
     ]
     for c in COLUMNS:
-        vals = over[f"table_{c}"][first - 1 : first - 1 + n]  # type: ignore[index]
+        vals = samples[c]
         if c != "t" and not any(vals):
             continue
         items = [repr(float(v)) for v in vals]
